@@ -250,7 +250,7 @@ def front_errors(T: np.ndarray, Z: np.ndarray, refs: dict[str, np.ndarray],
     use = (T >= window[0]) & (T <= window[1]) & np.isfinite(Z) & (Z < z_max)
     use &= np.isfinite(mm1) & np.isfinite(mm2)
     out = {k: math.nan for k in ("front_err_mean", "front_err_max", "front_bias", "in_band",
-                                 "ko_err_mean", "T_end")}
+                                 "ko_err_mean", "T_end", "speed_err", "lead_T")}
     if not use.any():
         return out
     mean = 0.5 * (mm1 + mm2)
@@ -263,6 +263,38 @@ def front_errors(T: np.ndarray, Z: np.ndarray, refs: dict[str, np.ndarray],
                T_end=float(T[use].max()))
     if use_ko.any():
         out["ko_err_mean"] = 100 * float(np.mean(np.abs(Z[use_ko] - ko[use_ko]) / ko[use_ko]))
+    out.update(front_speed_and_lag(T[use], Z[use], mm1, mm2, T))
+    return out
+
+
+SPEED_FROM = 1.5  # the front speed is fitted over T >= 1.5, past the column's acceleration
+
+
+def front_speed_and_lag(T: np.ndarray, Z: np.ndarray, mm1: np.ndarray, mm2: np.ndarray,
+                        T_ref: np.ndarray) -> dict[str, float]:
+    """Two diagnostics that tell a front that starts early from one that runs fast.
+
+    ``speed_err`` [%]: least-squares slope dZ/dT of the front over T >= ``SPEED_FROM`` of the
+    compared samples (T, Z), against the slope of the Martin & Moyce band mean (``mm1``,
+    ``mm2`` at times ``T_ref``) over the same T. ``lead_T``: by how much earlier (in T) the
+    front reaches each position Z than the band mean does, averaged over the samples
+    (positive = ahead; ``lead_T`` / sqrt(2 g / a) is the same in seconds). A front ahead by a
+    constant lead and at the right speed was released early, or the experiment late.
+    """
+    out = {"speed_err": math.nan, "lead_T": math.nan}
+    mean = 0.5 * (mm1 + mm2)
+    ok = np.isfinite(mean)
+    t_ref, z_ref = T_ref[ok], mean[ok]
+    order = np.argsort(t_ref)
+    t_ref, z_ref = t_ref[order], z_ref[order]
+    late = T >= SPEED_FROM
+    if late.sum() >= 3:
+        ref_late = np.interp(T[late], t_ref, z_ref)
+        ours, theirs = np.polyfit(T[late], Z[late], 1)[0], np.polyfit(T[late], ref_late, 1)[0]
+        out["speed_err"] = 100 * float(ours / theirs - 1)
+    reached = (Z >= z_ref[0]) & (Z <= z_ref[-1])
+    if reached.any() and np.all(np.diff(z_ref) > 0):
+        out["lead_T"] = float(np.mean(np.interp(Z[reached], z_ref, t_ref) - T[reached]))
     return out
 
 
@@ -272,6 +304,8 @@ DAM_METRICS = (
     Metric("front_bias", "bias vs M&M [%] (+ ahead)", "{:+.1f}"),
     Metric("in_band", "in M&M band [% of T]", "{:.0f}"),
     Metric("ko_err_mean", "mean err vs K&O MPS [%]", "{:.1f}"),
+    Metric("speed_err", "front speed vs M&M [%], T ≥ 1.5", "{:+.1f}"),
+    Metric("lead_T", "lead vs M&M [T]", "{:+.2f}"),
     Metric("T_end", "last T compared", "{:.2f}"),
 )
 

@@ -237,6 +237,30 @@ def test_dam_break_analysis_reproduces_a_given_front(tmp_path):
     use = (an.series["T"] >= 1) & (an.series["T"] <= an.metrics["T_end"]) & np.isfinite(ko)
     expect = 100 * np.mean(np.abs(an.series["Z"][use] - ko[use]) / ko[use])
     assert an.metrics["ko_err_mean"] == pytest.approx(expect)
+    # 10 % ahead at every T is also 10 % faster
+    assert an.metrics["speed_err"] == pytest.approx(10.0, abs=1e-6)
+
+
+def test_dam_break_lead_and_speed_separate_an_early_start_from_a_fast_front(tmp_path):
+    """A front on the band mean has neither lead nor speed error; the band mean shifted 0.25
+    earlier in T is 0.25 ahead (to 0.01 in T, the error of interpolating the band at 61
+    frames: 0.9 ms)."""
+    refs = v.load_fronts()
+
+    def band_mean(T):
+        return 0.5 * (v.interp_reference(refs["martin_moyce_1952_a_1.125in"], T)
+                      + v.interp_reference(refs["martin_moyce_1952_a_2.25in"], T))
+
+    def z_ref(T):
+        return np.where(T < 0.9, 1.0 + 0.3 * T, band_mean(np.clip(T, 0.9, 4.0)))
+
+    synthetic_dam_break(tmp_path / "on.h5", z_ref)
+    on = v.analyse_dam_break(tmp_path / "on.h5").metrics
+    assert abs(on["lead_T"]) < 1e-9 and abs(on["speed_err"]) < 1e-9
+    synthetic_dam_break(tmp_path / "early.h5", lambda T: z_ref(T + 0.25))
+    early = v.analyse_dam_break(tmp_path / "early.h5").metrics
+    assert early["lead_T"] == pytest.approx(0.25, abs=0.01)
+    assert early["front_bias"] > 5  # the same lead is a position error of several per cent
 
 
 # ---------------------------------------------------------------------------------------------
