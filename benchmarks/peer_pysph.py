@@ -6,7 +6,8 @@ What is measured
     spacing given, by
 
     * our solver, one MPI rank: ``mpirun -n 1 python -m mps_petsc dam_break --set ...`` with
-      the sweep's dam-break settings (benchmarks/sweep.py: method ``standard``, CG + hypre,
+      the dam-break scene's own method (``OUR_METHOD``: ``standard``, the minimum-pressure
+      gradient, our closest to Martin & Moyce of the stable methods), CG + hypre, an
       adaptive step with Courant limit 0.2 and the cap dt = 1 ms x l0 / 0.0073 m, frames every
       5 ms as the validation suite writes them);
     * PySPH (https://pysph.readthedocs.io), one process, no OpenMP, with each scheme given:
@@ -278,13 +279,17 @@ def run_env() -> dict:
     return env
 
 
+#: Our method in the comparison: the dam-break scene's own (validate.METHODS key).
+OUR_METHOD = "standard"
+
+
 def our_overrides(spacing: float, t_end: float) -> list[str]:
     """``--set`` arguments of our dam-break run: the sweep's base point at this spacing."""
     dt = DT_REF[0] * spacing / DT_REF[1]
     return [f"particles.spacing={spacing!r}", f"time.end={t_end!r}",
             f"output.interval={OUTPUT_INTERVAL!r}", "time.adaptive=true",
             f"time.courant={COURANT:g}", f"time.dt={dt:.6g}",
-            *validate.method_overrides(validate.DEFAULT_METHOD)]
+            *validate.method_overrides(OUR_METHOD)]
 
 
 def _save(path: Path, **record) -> None:
@@ -321,7 +326,7 @@ def analyse_ours(spacing: float, rundir: Path) -> dict:
         status = validate._outcome(rec["exit"], log.read_text(), h5)
     analysis = validate.analyse_dam_break(h5)
     sim = validate.last_frame_time(h5) if status["status"] == "ok" else status["fail_time"]
-    return {"code": "mps_petsc", "method": validate.DEFAULT_METHOD, "solver": "hypre",
+    return {"code": "mps_petsc", "method": OUR_METHOD, "solver": "hypre",
             "rtol": "1e-08", "dt_mode": f"adaptive:{COURANT:g}", "spacing": spacing,
             "particles": _our_particles(h5), "sim_time_s": sim, "wall_s": rec["wall_s"],
             "cpu_s": rec["cpu_s"],
@@ -454,8 +459,9 @@ def _fmt(v, spec: str) -> str:
 def table(records: Sequence[dict]) -> str:
     """Markdown table of the runs."""
     head = ("| code | scheme | l0 [m] | particles | status | steps | wall [s] | loop [s] | "
-            "loop / step [ms] | cpu % | front mean err [%] | front max err [%] |")
-    lines = [head, "|" + "---|" * 12]
+            "loop / step [ms] | cpu % | front mean err [%] | front max err [%] | "
+            "front speed err [%] | lead [T] |")
+    lines = [head, "|" + "---|" * 14]
     for r in records:
         m = r["metrics"]
         lines.append(
@@ -464,7 +470,8 @@ def table(records: Sequence[dict]) -> str:
             f"{_fmt(r['loop_s'], '.1f')} | "
             f"{_fmt(1e3 * r['loop_s'] / r['steps'] if r.get('steps') else math.nan, '.1f')} | "
             f"{_fmt(100 * r['cpu_s'] / r['wall_s'], '.0f')} | "
-            f"{_fmt(m.get('front_err_mean'), '.1f')} | {_fmt(m.get('front_err_max'), '.1f')} |")
+            f"{_fmt(m.get('front_err_mean'), '.1f')} | {_fmt(m.get('front_err_max'), '.1f')} | "
+            f"{_fmt(m.get('speed_err'), '+.1f')} | {_fmt(m.get('lead_T'), '+.2f')} |")
     return "\n".join(lines)
 
 
@@ -521,7 +528,8 @@ def plot_fronts(records: Sequence[dict], path: Path) -> Path | None:
         for r in (r for r in done if r["spacing"] == l0):
             key = "mps_petsc" if r["code"] == "mps_petsc" else r["method"]
             color, ls = STYLE.get(key, ("tab:gray", "-."))
-            who = "ours (MPS, standard)" if r["code"] == "mps_petsc" else f"PySPH {r['method']}"
+            ours = r["code"] == "mps_petsc"
+            who = f"ours (MPS, {OUR_METHOD})" if ours else f"PySPH {r['method']}"
             err = r["metrics"].get("front_err_mean")
             ax.plot(r["T"], r["Z"], ls, color=color, lw=1.4,
                     label=f"{who}: {_fmt(err, '.1f')} %")

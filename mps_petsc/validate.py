@@ -94,8 +94,11 @@ DEFAULT_METHOD = "corrected"  # the convergence studies and the coarse level use
 ROOT = Path(__file__).resolve().parents[1]
 DATA = Path(__file__).resolve().parent / "data"
 FRONT_DATA = DATA / "dam_break_fronts.txt"
+# yield_when_idle: a rank waiting for a message gives its core away instead of spinning, so
+# 2-rank runs on a machine shared with other jobs slow down instead of collapsing (a 2-rank
+# dam break under a load of 4.6 on 2 cores: 36 s spinning, 14 s yielding)
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
-           "OMPI_MCA_rmaps_base_oversubscribe": "1"}
+           "OMPI_MCA_rmaps_base_oversubscribe": "1", "OMPI_MCA_mpi_yield_when_idle": "1"}
 RUN_TIMEOUT = {"coarse": 900.0, "fine": 4 * 3600.0}  # [s] per run
 
 
