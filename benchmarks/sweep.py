@@ -146,7 +146,10 @@ class ErrorMeasure:
 class SweepCase:
     """A validate case with its sweep settings: spacings [m] of the series, the base spacing,
     the fixed step dt_ref [s] at spacing l0_ref [m] (scaled with l0), the base time stepping,
-    the cap of an adaptive step in units of the fixed step, and its error measures."""
+    the cap of an adaptive step in units of the fixed step, its error measures, and the
+    coarsest spacing [m] that resolves the case: coarser points are charted but never
+    recommended (an error that meets a target on a lattice too coarse to carry the flow is
+    a cancellation, not accuracy)."""
 
     name: str
     spacings: tuple[float, ...]
@@ -155,6 +158,7 @@ class SweepCase:
     base_dt_mode: str
     adaptive_cap: float
     errors: tuple[ErrorMeasure, ...]
+    coarsest: float = math.inf
 
     def dt(self, spacing: float) -> float:
         return self.dt_ref[0] * spacing / self.dt_ref[1]
@@ -166,7 +170,10 @@ CASES: dict[str, SweepCase] = {
         "dam_break", SERIES, 0.01125, (0.001, 0.0073), "adaptive:0.2", 1.0,
         (ErrorMeasure("front_mean", "front_err_mean", "mean front error vs Martin & Moyce", 10.0),
          ErrorMeasure("front_max", "front_err_max", "largest front error vs Martin & Moyce",
-                      10.0))),
+                      10.0)),
+        # a/10: the column 10 particles wide, the validation suite's coarsest; at a/3.2 and
+        # a/6.5 the surge tip is a single particle and the front error falls by cancellation
+        coarsest=0.0146),
     # 0.01125 m: ~65,000 particles, ~1,000 steps, ~20 CPU-min; 0.005625 m: ~260,000 and
     # ~2,000 steps, ~3 CPU-h: beyond the shared machine's afternoon (--spacings adds them)
     "solitary_long": SweepCase(
@@ -481,17 +488,19 @@ CLOSE = 0.1  # points within 10 % (relative) of the least error count as equally
 
 
 def recommend(rows: Sequence[dict]) -> list[dict]:
-    """Per shipped scene: the cheapest mps_petsc point (CPU-s per simulated second) that
-    meets all of the scene's targets, or, if none does, the closest: the point of least
+    """Per shipped scene: the cheapest mps_petsc point (CPU-s per simulated second), of those
+    no coarser than the case's ``coarsest`` spacing, that meets all of the scene's targets,
+    or, if none does, the closest: the point of least
     largest error/target ratio, the cheapest one when several are within :data:`CLOSE` of
     it. One entry per scene (all targets together) and per target."""
     out = []
     for scene, case in SCENE_CASE.items():
         measures = CASES[case].errors
         by_run: dict[str, dict] = {}
+        resolved = CASES[case].coarsest * (1 + 1e-9)
         for e in measures:
             for r in usable(rows, case, e.name):
-                if r["code"] == "mps_petsc":
+                if r["code"] == "mps_petsc" and float(r["spacing"]) <= resolved:
                     by_run.setdefault(r["command"], {})[e.name] = r
         groups = [("all targets", measures)]
         groups += [(e.name, (e,)) for e in measures] if len(measures) > 1 else []
@@ -502,8 +511,10 @@ def recommend(rows: Sequence[dict]) -> list[dict]:
                     ratio = max(abs(float(runs[e.name]["error_pct"])) / e.target for e in group)
                     cost = _float(runs[group[0].name]["cpu_s_per_sim_s"]) or math.inf
                     cand.append((ratio, cost, runs))
+            limit = CASES[case].coarsest
             entry = {"scene": scene, "case": case, "targets": label,
-                     "target_text": ", ".join(f"{e.name} <= {e.target:g} %" for e in group),
+                     "target_text": ", ".join(f"{e.name} <= {e.target:g} %" for e in group)
+                     + (f" (l0 <= {limit:g} m)" if math.isfinite(limit) else ""),
                      "n_points": len(cand), "n_meet": sum(c[0] <= 1 for c in cand)}
             meets = [c for c in cand if c[0] <= 1]
             if meets:

@@ -182,3 +182,21 @@ def test_bad_arguments_exit_2(tmp_path, monkeypatch, capsys):
                        str(tmp_path / "missing.csv")]) == 2
     assert sweep.main(["--jobs", "0", "--outdir", str(tmp_path)]) == 2
     assert sweep.main(["--spacings", "0", "--outdir", str(tmp_path)]) == 2
+
+
+def test_recommendation_skips_points_coarser_than_the_case_resolves():
+    """A dam-break point at a/3.2 that meets the 10 % targets by cancellation is not picked:
+    the recommendation is the closest resolved point (a/20), reported as a miss."""
+    def rows(spacing, err):
+        base = {"case": "dam_break", "code": "mps_petsc", "status": "ok", "spacing": spacing,
+                "method": "standard", "solver": "hypre", "rtol": "1e-08", "ranks": "1",
+                "dt_mode": "adaptive:0.2", "wall_per_sim_s": "10", "cpu_s_per_sim_s": "10",
+                "command": f"run {spacing}"}
+        return [{**base, "error_name": n, "error_pct": str(err)} for n in ("front_mean",
+                                                                         "front_max")]
+
+    entries = sweep.recommend(rows(0.045, 2.0) + rows(0.0073, 13.0))
+    dam = [e for e in entries if e["case"] == "dam_break" and e["targets"] == "all targets"][0]
+    assert dam["n_points"] == 1 and dam["n_meet"] == 0
+    assert dam["verdict"].startswith("missed") and "l0 = 0.0073 m" in dam["point"]
+    assert sweep.CASES["dam_break"].coarsest < 0.045
