@@ -11,25 +11,27 @@ What is measured
 
     * ``solitary_long`` (``validate.analyse_solitary``): ``celerity`` = crest speed against
       sqrt(g (d + H)) [%], ``crest_height`` = crest height against H when the crest has
-      travelled 10 depths [%];
+      travelled 10 depths [%], ``volume`` = excess volume within 3/k of the crest then,
+      against 2H/k tanh 3 [%];
     * ``dam_break`` (``validate.analyse_dam_break``): ``front_mean`` and ``front_max`` = mean
       and largest |Z - Z_MM| / Z_MM over 1 <= T <= 3 against the mean of the two Martin &
       Moyce (1952) curves [%];
     * ``tank`` (``validate.analyse_tank``): ``bottom_pressure`` = time mean of the bottom
       pressure after 1 s against rho g h [%].
 
-    The targets (project issue) are 2 % (celerity), 5 % (crest height), 10 % (dam-break
-    front, mean and largest) and 2 % (tank bottom pressure).
+    The targets (project issue) are 2 % (celerity), 5 % (crest height), 2 % (excess
+    volume), 10 % (dam-break front, mean and largest) and 2 % (tank bottom pressure).
 
 Design (one factor at a time)
     Each case has a base point: the case's scene as the validation suite runs it (method
-    ``standard``, CG + hypre BoomerAMG, ``-ksp_rtol 1e-8``, the scene's time stepping, 1 MPI
-    rank) at a base spacing (dam break 0.01125 m = a/13, tank 0.0225 m, solitary wave the
-    report's 0.045 m). From it one factor at a time is changed, the others kept:
+    ``validate.DEFAULT_METHOD`` = ``corrected``, CG + hypre BoomerAMG, ``-ksp_rtol 1e-8``,
+    the scene's time stepping, 1 MPI rank) at a base spacing (dam break 0.01125 m = a/13,
+    tank 0.0225 m, solitary wave the report's 0.045 m). From it one factor at a time is
+    changed, the others kept:
 
-    * ``spacing``: the report's 0.045 m halved down to 0.005625 m (1/8) for the dam break,
-      to 0.01125 m for the tank and 0.0225 m for the solitary wave (the finer ones cost more
-      than the shared machine had; ``--spacings`` sets the series), the time step scaled
+    * ``spacing``: the report's 0.045 m halved down to 0.005625 m (1/8) for the dam break
+      and the tank, to 0.01125 m for the solitary wave (0.005625 m would cost about 3 CPU-h;
+      ``--spacings`` sets the series and adds spacings such as d/40), the time step scaled
       with the spacing (validate.py's rule, dt = dt_ref l0 / l0_ref);
     * ``method``: every method of ``validate.METHODS`` (PPE source, gradient, surface, ...);
       a method that only restates the scene's own settings is the same run and is run once;
@@ -174,15 +176,16 @@ CASES: dict[str, SweepCase] = {
         # a/10: the column 10 particles wide, the validation suite's coarsest; at a/3.2 and
         # a/6.5 the surge tip is a single particle and the front error falls by cancellation
         coarsest=0.0146),
-    # 0.01125 m: ~65,000 particles, ~1,000 steps, ~20 CPU-min; 0.005625 m: ~260,000 and
-    # ~2,000 steps, ~3 CPU-h: beyond the shared machine's afternoon (--spacings adds them)
+    # 0.01125 m: 71,290 particles, ~1,000 steps, 27 CPU-min measured; 0.005625 m: ~285,000
+    # and ~2,000 steps, about 3 CPU-h: beyond a shared afternoon (--spacings adds it)
     "solitary_long": SweepCase(
-        "solitary_long", SERIES[:2], 0.045, (0.005, 0.025), "fixed", 4.0,
+        "solitary_long", SERIES[:3], 0.045, (0.005, 0.025), "fixed", 4.0,
         (ErrorMeasure("celerity", "celerity_err", "crest celerity error vs sqrt(g(d+H))", 2.0),
-         ErrorMeasure("crest_height", "height_err", "crest height error after 10 d", 5.0))),
-    # 0.005625 m: ~17,000 particles, ~4,400 steps, ~25 CPU-min: left out as above
+         ErrorMeasure("crest_height", "height_err", "crest height error after 10 d", 5.0),
+         ErrorMeasure("volume", "volume_err", "excess volume error after 10 d", 2.0))),
+    # 0.005625 m: 17,578 particles, 4,445 steps, 28 CPU-min measured
     "tank": SweepCase(
-        "tank", SERIES[:3], 0.0225, (0.002, 0.025), "fixed", 4.0,
+        "tank", SERIES, 0.0225, (0.002, 0.025), "fixed", 4.0,
         (ErrorMeasure("bottom_pressure", "bottom_mean_err", "mean bottom pressure error vs "
                       "rho g h", 2.0),)),
 }
