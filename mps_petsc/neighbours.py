@@ -7,10 +7,10 @@ appear only as neighbours.
 The search bins the particles into square cells at least radius/3 wide, numbered column by
 column, and sorts them by cell. A pair closer than the radius is then at most three cells apart
 in x and in y, and in each of the seven columns around a particle the seven cells in y are one
-contiguous run of the sorted particles: every row's candidates are seven index ranges, expanded
-and filtered by distance in numpy, a batch of rows at a time, with no Python loop per particle
-and no sort of the pairs (rows come out in particle order). The 7 x 7 cells cover 49/9 radius^2,
-so about 1.7 candidates are tested per pair found.
+contiguous run of the sorted particles: every row's candidates are seven index ranges, tested
+by distance in a compiled loop (:func:`mps_petsc.pair_kernels.cell_search`), rows in particle
+order, so no sort of the pairs. The 7 x 7 cells cover 49/9 radius^2, so about 1.7 candidates
+are tested per pair found.
 """
 
 from __future__ import annotations
@@ -18,6 +18,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
+from . import pair_kernels as kernels
 
 
 @dataclass
@@ -56,25 +58,16 @@ class NeighbourList:
 
     def moved_within(self, position: np.ndarray, radius: float) -> NeighbourList:
         """``moved_to(position).within(radius)`` in one call, with the same pairs and numbers
-        (the vectors at the new positions are formed once, then only the kept ones copied)."""
-        dx = np.take(position, self.j, axis=0)
-        dx -= np.take(position, self.i, axis=0)
-        r = _length(dx)
-        idx = np.flatnonzero(r < radius)
-        i = np.take(self.i, idx)
-        indptr = np.zeros(self.n_rows + 1, np.int64)
-        np.cumsum(np.bincount(i, minlength=self.n_rows), out=indptr[1:])
-        return NeighbourList(indptr, i, np.take(self.j, idx), np.take(dx, idx, axis=0),
-                             np.take(r, idx), self.n_rows, radius)
+        (the vectors at the new positions are formed in a compiled loop, only the kept ones
+        stored)."""
+        position = np.ascontiguousarray(position, dtype=float)
+        return NeighbourList(*kernels.moved_within(self.indptr, self.j, position, radius),
+                             self.n_rows, radius)
 
     def subset(self, keep: np.ndarray) -> NeighbourList:
         """The sub-list of the pairs where ``keep`` (P,) is true."""
-        idx = np.flatnonzero(keep)
-        i = np.take(self.i, idx)
-        counts = np.bincount(i, minlength=self.n_rows)
-        indptr = np.concatenate([[0], np.cumsum(counts)])
-        return NeighbourList(indptr, i, np.take(self.j, idx), np.take(self.dx, idx, axis=0),
-                             np.take(self.r, idx), self.n_rows, self.radius)
+        return NeighbourList(*kernels.select_pairs(self.indptr, np.asarray(keep, bool), self.j,
+                                                   self.dx, self.r), self.n_rows, self.radius)
 
 
 def _length(dx: np.ndarray) -> np.ndarray:
@@ -86,7 +79,6 @@ def _length(dx: np.ndarray) -> np.ndarray:
 
 
 _STENCIL = 3  # cells are >= radius/3 wide: a pair closer than radius is <= 3 cells apart
-_BATCH = 1 << 12  # rows per batch of candidates: keeps the temporaries (~1 MB each) in cache
 
 
 def _cells(position: np.ndarray, radius: float) -> tuple[np.ndarray, int, int]:
@@ -123,65 +115,6 @@ def find_neighbours(position: np.ndarray, radius: float, n_rows: int | None = No
                              np.zeros(0), n_rows, radius)
     position = np.ascontiguousarray(position, dtype=float)
     cell, per_column, n_cells = _cells(position, radius)
-    order = np.argsort(cell, kind="stable")
-    x, y = position[:, 0], position[:, 1]
-    xs, ys = x[order], y[order]
-    # first sorted particle of each cell (and one past the last cell)
-    cell_start = np.zeros(n_cells + 1, np.int64)
-    np.cumsum(np.bincount(cell, minlength=n_cells), out=cell_start[1:])
-    # the columns -S..S around a cell; in each, the cells -S..S in y are contiguous ids
-    offsets = np.arange(-_STENCIL, _STENCIL + 1) * per_column - _STENCIL
-    reach2 = radius * radius * (1 + 1e-12)  # a margin for the exact test r < radius
-    parts_j, parts_dx, parts_dy, parts_r = [], [], [], []
-    counts = np.zeros(n_rows, np.int64)
-    for a in range(0, n_rows, _BATCH):
-        b = min(a + _BATCH, n_rows)
-        first = cell[a:b, None] + offsets  # (rows, 2S+1) first cell of each run
-        start = cell_start[first]
-        size = cell_start[first + 2 * _STENCIL + 1] - start
-        per_row = size.sum(axis=1)  # >= 1: the row itself is a candidate
-        cand, row = _expand(start.ravel(), size.ravel(), per_row)
-        ddx = np.take(xs, cand)
-        ddx -= np.take(x[a:b], row)
-        ddy = np.take(ys, cand)
-        ddy -= np.take(y[a:b], row)
-        r2 = ddx * ddx
-        r2 += ddy * ddy
-        idx = np.flatnonzero(r2 < reach2)
-        ddx, ddy, row = np.take(ddx, idx), np.take(ddy, idx), np.take(row, idx)
-        j = np.take(order, np.take(cand, idx))
-        r = np.sqrt(np.take(r2, idx))
-        # not the particle itself; the kernel's support is open (a pair at radius is out)
-        idx = np.flatnonzero((j != row + a) & (r < radius))
-        parts_j.append(np.take(j, idx))
-        parts_dx.append(np.take(ddx, idx))
-        parts_dy.append(np.take(ddy, idx))
-        parts_r.append(np.take(r, idx))
-        counts[a:b] = np.bincount(np.take(row, idx), minlength=b - a)
-    indptr = np.zeros(n_rows + 1, np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    i = np.repeat(np.arange(n_rows), counts)
-    dx = np.empty((int(indptr[-1]), 2))
-    np.concatenate(parts_dx, out=dx[:, 0])
-    np.concatenate(parts_dy, out=dx[:, 1])
-    return NeighbourList(indptr, i, np.concatenate(parts_j), dx, np.concatenate(parts_r),
-                         n_rows, radius)
-
-
-def _expand(start: np.ndarray, size: np.ndarray, per_row: np.ndarray
-            ) -> tuple[np.ndarray, np.ndarray]:
-    """Index ranges start[k] .. start[k] + size[k] - 1, concatenated, and the row (0, 1, ...)
-    of each element, rows owning per_row consecutive elements (each >= 1): two cumulative sums
-    of step arrays, cheaper than np.repeat for short ranges."""
-    total = int(per_row.sum())
-    keep = size > 0
-    start, size = start[keep], size[keep]
-    begin = np.cumsum(size) - size  # where each range starts in the output
-    step = np.ones(total, np.int64)
-    step[0] = start[0]
-    # at a range's first element, jump from the previous range's last index to its start
-    step[begin[1:]] = start[1:] - (start[:-1] + size[:-1] - 1)
-    cand = np.cumsum(step, out=step)
-    mark = np.zeros(total, np.int64)
-    mark[(np.cumsum(per_row) - per_row)[1:]] = 1
-    return cand, np.cumsum(mark, out=mark)
+    x, y = np.ascontiguousarray(position[:, 0]), np.ascontiguousarray(position[:, 1])
+    return NeighbourList(*kernels.cell_search(x, y, cell, n_cells, per_column, _STENCIL, n_rows,
+                                              float(radius)), n_rows, radius)

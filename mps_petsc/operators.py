@@ -1,14 +1,16 @@
-"""MPS particle operators (Koshizuka & Oka 1996; Koshizuka et al. 1998), as pure numpy.
+"""MPS particle operators (Koshizuka & Oka 1996; Koshizuka et al. 1998).
 
 Every function takes a :class:`~mps_petsc.neighbours.NeighbourList` whose pairs are already
-restricted to the operator's radius, and returns one value per row particle. Sums over pairs use
-``np.bincount``; no Python loop runs per particle or per pair.
+restricted to the operator's radius, and returns one value per row particle. The sums over
+pairs run in the compiled loops of :mod:`mps_petsc.pair_kernels` (one pass over the pairs, no
+temporaries per pair); the constants in front and the per-particle algebra are numpy here.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
+from . import pair_kernels as kernels
 from .neighbours import NeighbourList
 
 DIM = 2
@@ -74,19 +76,18 @@ def distribution(nl: NeighbourList, re: float, n0: float) -> np.ndarray:
     """|F_i|, F_i = (d/n0) sum_j (r_j - r_i)/|r_j - r_i| w_ij: 0 inside a full neighbourhood,
     large where the neighbours lie on one side (Khayyer, Gotoh & Shao 2009's particle
     distribution criterion for free-surface detection). Dimensionless."""
-    f = weight(nl.r, re) / nl.r
-    fx, fy = row_sum(nl, f * nl.dx[:, 0]), row_sum(nl, f * nl.dx[:, 1])
-    return DIM / n0 * np.hypot(fx, fy)
+    f = kernels.direction_sum(nl.indptr, nl.dx, nl.r, re, 1)
+    return DIM / n0 * np.hypot(f[:, 0], f[:, 1])
 
 
 def row_sum(nl: NeighbourList, values: np.ndarray) -> np.ndarray:
     """sum_j values_ij for every row i."""
-    return np.bincount(nl.i, weights=values, minlength=nl.n_rows)
+    return kernels.row_sum(nl.indptr, np.ascontiguousarray(values, dtype=float))
 
 
 def number_density(nl: NeighbourList, re: float) -> np.ndarray:
     """n_i = sum_{j != i} w(|r_j - r_i|)."""
-    return row_sum(nl, weight(nl.r, re))
+    return kernels.weight_sum(nl.indptr, nl.r, re)
 
 
 def neighbour_count(nl: NeighbourList) -> np.ndarray:
@@ -100,23 +101,16 @@ def laplacian(nl: NeighbourList, phi: np.ndarray, re: float, n0: float, lambda0:
     ``phi`` has one value per particle (rows and ghosts), scalar (N,) or vector (N, k);
     ``lambda0`` in m^2. Returns units of phi per m^2.
     """
-    w = weight(nl.r, re)
-    diff = np.take(phi, nl.j, axis=0) - np.take(phi, nl.i, axis=0)  # take: 3x fancy indexing
+    phi = np.ascontiguousarray(phi, dtype=float)
     c = 2 * DIM / (lambda0 * n0)
-    if diff.ndim == 1:
-        return c * row_sum(nl, diff * w)
-    return c * np.stack([row_sum(nl, diff[:, k] * w) for k in range(diff.shape[1])], axis=1)
+    out = c * kernels.difference_sum(nl.indptr, nl.j, nl.r, phi.reshape(len(phi), -1), re)
+    return out.ravel() if phi.ndim == 1 else out
 
 
 def row_minimum(nl: NeighbourList, own: np.ndarray, values_j: np.ndarray) -> np.ndarray:
     """min(own_i, values over i's pairs) for every row i (own: (n_rows,), values_j: (P,))."""
-    out = own.astype(float).copy()
-    has = np.diff(nl.indptr) > 0
-    if has.any():
-        # segments of the non-empty rows are contiguous: each runs to the next one's start
-        seg_min = np.minimum.reduceat(values_j, nl.indptr[:-1][has])
-        out[has] = np.minimum(out[has], seg_min)
-    return out
+    return kernels.row_minimum(nl.indptr, np.ascontiguousarray(own, dtype=float),
+                               np.ascontiguousarray(values_j, dtype=float))
 
 
 def gradient(nl: NeighbourList, phi: np.ndarray, re: float, n0: float,
@@ -126,21 +120,19 @@ def gradient(nl: NeighbourList, phi: np.ndarray, re: float, n0: float,
     phi_hat_i = phi_min (the Koshizuka 1998 minimum over i and its neighbours, which keeps
     pressure forces repulsive) when given, else phi_i. Returns (n_rows, 2) in units of phi per m.
     """
-    base = phi[: nl.n_rows] if phi_min is None else phi_min
-    f = (np.take(phi, nl.j) - np.take(base, nl.i)) * weight(nl.r, re) / nl.r**2
-    c = DIM / n0
-    return c * np.stack([row_sum(nl, f * nl.dx[:, 0]), row_sum(nl, f * nl.dx[:, 1])], axis=1)
+    phi = np.ascontiguousarray(phi, dtype=float)
+    base = phi[: nl.n_rows] if phi_min is None else np.ascontiguousarray(phi_min, dtype=float)
+    return DIM / n0 * kernels.gradient_sum(nl.indptr, nl.j, nl.dx, nl.r, phi, base, re)
 
 
 def moment_matrix(nl: NeighbourList, re: float) -> np.ndarray:
     """M_i = sum_j w_ij r_ij (x) r_ij / |r_ij|^2 (dimensionless, (n_rows, 2, 2)): n0/d times the
     identity inside a full lattice, smaller (and anisotropic) where neighbours are missing."""
-    f = weight(nl.r, re) / nl.r**2
-    dx, dy = nl.dx[:, 0], nl.dx[:, 1]
+    s = kernels.moment_sum(nl.indptr, nl.dx, nl.r, re)
     m = np.empty((nl.n_rows, 2, 2))
-    m[:, 0, 0] = row_sum(nl, f * dx * dx)
-    m[:, 0, 1] = m[:, 1, 0] = row_sum(nl, f * dx * dy)
-    m[:, 1, 1] = row_sum(nl, f * dy * dy)
+    m[:, 0, 0] = s[:, 0]
+    m[:, 0, 1] = m[:, 1, 0] = s[:, 1]
+    m[:, 1, 1] = s[:, 2]
     return m
 
 
@@ -176,9 +168,8 @@ def gradient_corrected(nl: NeighbourList, phi: np.ndarray, re: float, n0: float,
 
 def divergence(nl: NeighbourList, u: np.ndarray, re: float, n0: float) -> np.ndarray:
     """<div u>_i = (d/n0) sum_j (u_j - u_i).(r_j - r_i)/|r_j - r_i|^2 w_ij  [1/s]."""
-    du = np.take(u, nl.j, axis=0) - np.take(u, nl.i, axis=0)
-    f = (du[:, 0] * nl.dx[:, 0] + du[:, 1] * nl.dx[:, 1]) * weight(nl.r, re) / nl.r**2
-    return DIM / n0 * row_sum(nl, f)
+    u = np.ascontiguousarray(u, dtype=float)
+    return DIM / n0 * kernels.divergence_sum(nl.indptr, nl.j, nl.dx, nl.r, u, re)
 
 
 def number_density_rate(nl: NeighbourList, u: np.ndarray, re: float) -> np.ndarray:
@@ -187,9 +178,8 @@ def number_density_rate(nl: NeighbourList, u: np.ndarray, re: float) -> np.ndarr
     r_ij = r_j - r_i, u_ij = u_j - u_i; the time derivative of the number density that the
     higher-order source of Khayyer & Gotoh (2009) is built on (> 0 where particles converge).
     """
-    du = np.take(u, nl.j, axis=0) - np.take(u, nl.i, axis=0)
-    rate = -re * (du[:, 0] * nl.dx[:, 0] + du[:, 1] * nl.dx[:, 1]) / nl.r**3
-    return row_sum(nl, np.where(nl.r < re, rate, 0.0))
+    u = np.ascontiguousarray(u, dtype=float)
+    return kernels.rate_sum(nl.indptr, nl.j, nl.dx, nl.r, u, re)
 
 
 def gradient_cmps(nl: NeighbourList, phi: np.ndarray, phi_min: np.ndarray, re: float,
@@ -200,15 +190,14 @@ def gradient_cmps(nl: NeighbourList, phi: np.ndarray, phi_min: np.ndarray, re: f
     forces cancel and momentum is conserved. ``phi`` and ``phi_min`` (phi_hat) have one value
     per particle, rows and ghosts. Returns (n_rows, 2) in units of phi per m.
     """
-    pi, pj = np.take(phi, nl.i), np.take(phi, nl.j)
-    f = (pi + pj - np.take(phi_min, nl.i) - np.take(phi_min, nl.j)) * weight(nl.r, re) / nl.r**2
-    c = DIM / n0
-    return c * np.stack([row_sum(nl, f * nl.dx[:, 0]), row_sum(nl, f * nl.dx[:, 1])], axis=1)
+    phi = np.ascontiguousarray(phi, dtype=float)
+    phi_min = np.ascontiguousarray(phi_min, dtype=float)
+    s = kernels.symmetric_gradient_sum(nl.indptr, nl.j, nl.dx, nl.r, phi, phi_min, re)
+    return DIM / n0 * s
 
 
 def concentration_gradient(nl: NeighbourList, re: float, n0: float) -> np.ndarray:
     """grad C_i = (d/n0) sum_j r_ij/|r_ij|^2 w_ij  [1/m]: points towards crowded neighbours
     (zero inside a regular lattice); particle shifting moves particles down this gradient."""
-    f = weight(nl.r, re) / nl.r**2
-    c = DIM / n0
-    return c * np.stack([row_sum(nl, f * nl.dx[:, 0]), row_sum(nl, f * nl.dx[:, 1])], axis=1)
+    return DIM / n0 * kernels.direction_sum(nl.indptr, nl.dx, nl.r, re, 2)
+

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import operators as ops
+from . import pair_kernels
 from .boundaries import OpenBoundaries
 from .config import SceneError
 from .decomposition import StripDecomposition
@@ -444,14 +445,7 @@ def collision_impulse(nl: NeighbourList, vel: np.ndarray, kind_all: np.ndarray,
     relative velocity with restitution e: du_i = (1 + e) m_j/(m_i + m_j) (v_ij . n) n with
     v_ij = u_j - u_i, n = (r_j - r_i)/|r_j - r_i|; walls count as infinitely heavy.
     """
-    close = nl.r < distance
-    i, j = nl.i[close], nl.j[close]
-    nrm = nl.dx[close] / nl.r[close, None]
-    vn = np.einsum("pk,pk->p", vel[j] - vel[i], nrm)
-    approaching = (vn < 0) & moves[i]
-    mass_share = np.where(kind_all[j] == Kind.FLUID, 0.5, 1.0)
-    f = np.where(approaching, (1 + restitution) * mass_share * vn, 0.0)
-    du = np.zeros((nl.n_rows, 2))
-    du[:, 0] = np.bincount(i, weights=f * nrm[:, 0], minlength=nl.n_rows)
-    du[:, 1] = np.bincount(i, weights=f * nrm[:, 1], minlength=nl.n_rows)
-    return du
+    return pair_kernels.collision_sum(nl.indptr, nl.j, nl.dx, nl.r,
+                                      np.ascontiguousarray(vel, dtype=float),
+                                      np.asarray(kind_all != Kind.FLUID),
+                                      np.asarray(moves, bool), distance, restitution)

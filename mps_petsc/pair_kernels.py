@@ -1,0 +1,355 @@
+"""Compiled loops over particles and their pairs (numba): the cell-list search, the sub-lists
+of a pair list and the MPS pair sums.
+
+Only arrays and numbers come in and out; :mod:`mps_petsc.neighbours` and
+:mod:`mps_petsc.operators` hold the method and call these. Every kernel visits a row's pairs
+in the pair list's order and evaluates each pair's term with the same arithmetic, in the same
+order, as the numpy expressions it replaced (``np.bincount`` sums in pair order too), so the
+results are those of the numpy code to the last bit or, where libm is called (``r ** 3``), to
+round-off.
+
+Pair lists are CSR: ``indptr`` (n_rows + 1,) int64, ``j`` (P,) int64 neighbour index,
+``dx`` (P, 2) = r_j - r_i [m], ``r`` (P,) = |dx| [m]; row a's pairs are indptr[a]:indptr[a+1].
+A kernel that makes a list counts its pairs in a first pass and fills exactly sized arrays in a
+second (no buffer grows: the lists dominate the step's memory).
+
+Compiled on first use and cached beside this file (``cache=True``: later processes load the
+machine code in milliseconds; numba writes a cache file under a temporary name and renames it,
+so ranks starting together are safe). ``error_model="numpy"``: a division by zero gives inf or
+nan as in numpy instead of raising.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+jit = numba.njit(cache=True, error_model="numpy")
+
+
+@jit
+def _weight(r, re):
+    """MPS kernel w(r) = max(re/r - 1, 0), as :func:`mps_petsc.operators.weight`."""
+    w = re / r - 1.0
+    return w if w > 0.0 else 0.0
+
+
+# -- pair lists ------------------------------------------------------------------------------
+
+@jit
+def _sort_by_cell(cell, n_cells):
+    """Counting sort: particles in order of cell, by index within a cell (a stable argsort);
+    the first sorted particle of each cell (n_cells + 1,)."""
+    n = len(cell)
+    start = np.zeros(n_cells + 1, np.int64)
+    for k in range(n):
+        start[cell[k] + 1] += 1
+    for c in range(n_cells):
+        start[c + 1] += start[c]
+    fill = start[:-1].copy()
+    order = np.empty(n, np.int64)
+    for k in range(n):
+        c = cell[k]
+        order[fill[c]] = k
+        fill[c] += 1
+    return order, start
+
+
+@jit
+def _scan_cells(x, y, xs, ys, order, cell, start, per_column, stencil, n_rows, radius,
+                indptr, j, dx, r, fill):
+    """Pairs closer than ``radius`` of each row: count them into indptr (fill False) or write
+    them at indptr (fill True). Candidates: the 2 stencil + 1 columns of cells around the row's
+    cell, each a contiguous run of the sorted particles (ids column * per_column + row)."""
+    reach2 = radius * radius * (1 + 1e-12)  # cheap test first; the exact one is r < radius
+    span = 2 * stencil + 1
+    for a in range(n_rows):
+        xa, ya = x[a], y[a]
+        at = indptr[a]
+        for col in range(-stencil, stencil + 1):
+            first = cell[a] + col * per_column - stencil
+            for q in range(start[first], start[first + span]):
+                ddx = xs[q] - xa
+                ddy = ys[q] - ya
+                r2 = ddx * ddx + ddy * ddy
+                if r2 < reach2:
+                    rq = np.sqrt(r2)
+                    k = order[q]
+                    if rq < radius and k != a:  # open support; not the particle itself
+                        if fill:
+                            j[at] = k
+                            dx[at, 0] = ddx
+                            dx[at, 1] = ddy
+                            r[at] = rq
+                        at += 1
+        if not fill:
+            indptr[a + 1] = at
+
+
+@jit
+def cell_search(x, y, cell, n_cells, per_column, stencil, n_rows, radius):
+    """All pairs closer than ``radius`` [m] of the rows 0..n_rows-1 among the particles at
+    (x, y) [m] with cell ids ``cell`` (see :func:`mps_petsc.neighbours._cells`): indptr, i, j,
+    dx, r, rows in particle order, each row's pairs in the order of the sorted particles."""
+    order, start = _sort_by_cell(cell, n_cells)
+    xs = x[order]
+    ys = y[order]
+    indptr = np.zeros(n_rows + 1, np.int64)
+    none_i = np.empty(0, np.int64)
+    none_f = np.empty(0)
+    _scan_cells(x, y, xs, ys, order, cell, start, per_column, stencil, n_rows, radius,
+                indptr, none_i, np.empty((0, 2)), none_f, False)
+    p = indptr[n_rows]
+    j = np.empty(p, np.int64)
+    dx = np.empty((p, 2))
+    r = np.empty(p)
+    _scan_cells(x, y, xs, ys, order, cell, start, per_column, stencil, n_rows, radius,
+                indptr, j, dx, r, True)
+    return indptr, _rows(indptr), j, dx, r
+
+
+@jit
+def _rows(indptr):
+    """The row of every pair, from the CSR pointers."""
+    i = np.empty(indptr[-1], np.int64)
+    for a in range(len(indptr) - 1):
+        i[indptr[a]:indptr[a + 1]] = a
+    return i
+
+
+@jit
+def select_pairs(indptr, keep, j, dx, r):
+    """The pairs where ``keep`` (P,) is true, rows and order kept: indptr, i, j, dx, r."""
+    n_rows = len(indptr) - 1
+    out = np.zeros(n_rows + 1, np.int64)
+    for a in range(n_rows):
+        m = 0
+        for p in range(indptr[a], indptr[a + 1]):
+            if keep[p]:
+                m += 1
+        out[a + 1] = out[a] + m
+    size = out[n_rows]
+    j2, dx2, r2 = np.empty(size, np.int64), np.empty((size, 2)), np.empty(size)
+    at = 0
+    for p in range(indptr[n_rows]):
+        if keep[p]:
+            j2[at] = j[p]
+            dx2[at, 0] = dx[p, 0]
+            dx2[at, 1] = dx[p, 1]
+            r2[at] = r[p]
+            at += 1
+    return out, _rows(out), j2, dx2, r2
+
+
+@jit
+def moved_within(indptr, j, position, radius):
+    """The pairs of a list at new positions (N, 2) [m], only those now closer than ``radius``:
+    indptr, i, j, dx, r. The vectors are formed twice (count, then fill) rather than stored."""
+    n_rows = len(indptr) - 1
+    out = np.zeros(n_rows + 1, np.int64)
+    for a in range(n_rows):
+        m = 0
+        xa, ya = position[a, 0], position[a, 1]
+        for p in range(indptr[a], indptr[a + 1]):
+            d0 = position[j[p], 0] - xa
+            d1 = position[j[p], 1] - ya
+            if np.sqrt(d0 * d0 + d1 * d1) < radius:
+                m += 1
+        out[a + 1] = out[a] + m
+    size = out[n_rows]
+    j2, dx2, r2 = np.empty(size, np.int64), np.empty((size, 2)), np.empty(size)
+    at = 0
+    for a in range(n_rows):
+        xa, ya = position[a, 0], position[a, 1]
+        for p in range(indptr[a], indptr[a + 1]):
+            k = j[p]
+            d0 = position[k, 0] - xa
+            d1 = position[k, 1] - ya
+            rp = np.sqrt(d0 * d0 + d1 * d1)
+            if rp < radius:
+                j2[at] = k
+                dx2[at, 0] = d0
+                dx2[at, 1] = d1
+                r2[at] = rp
+                at += 1
+    return out, _rows(out), j2, dx2, r2
+
+
+# -- row sums (the MPS operators; the constants in front are applied by the callers) ---------
+
+@jit
+def row_sum(indptr, values):
+    """sum_j values_ij of every row."""
+    n_rows = len(indptr) - 1
+    out = np.zeros(n_rows)
+    for a in range(n_rows):
+        s = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            s += values[p]
+        out[a] = s
+    return out
+
+
+@jit
+def weight_sum(indptr, r, re):
+    """sum_j w(r_ij): the number density."""
+    n_rows = len(indptr) - 1
+    out = np.zeros(n_rows)
+    for a in range(n_rows):
+        s = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            s += _weight(r[p], re)
+        out[a] = s
+    return out
+
+
+@jit
+def difference_sum(indptr, j, r, phi, re):
+    """sum_j (phi_j - phi_i) w_ij for a field phi (N, k): (n_rows, k), the Laplacian's sum."""
+    n_rows, k = len(indptr) - 1, phi.shape[1]
+    out = np.zeros((n_rows, k))
+    for a in range(n_rows):
+        for p in range(indptr[a], indptr[a + 1]):
+            w = _weight(r[p], re)
+            for c in range(k):
+                out[a, c] += (phi[j[p], c] - phi[a, c]) * w
+    return out
+
+
+@jit
+def direction_sum(indptr, dx, r, re, power):
+    """sum_j r_ij w_ij / |r_ij|^power (n_rows, 2): power 1 for the particle distribution F,
+    2 for the concentration gradient."""
+    n_rows = len(indptr) - 1
+    out = np.zeros((n_rows, 2))
+    for a in range(n_rows):
+        sx = sy = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            f = _weight(r[p], re) / (r[p] if power == 1 else r[p] * r[p])
+            sx += f * dx[p, 0]
+            sy += f * dx[p, 1]
+        out[a, 0] = sx
+        out[a, 1] = sy
+    return out
+
+
+@jit
+def gradient_sum(indptr, j, dx, r, phi, base, re):
+    """sum_j (phi_j - base_i) r_ij w_ij / |r_ij|^2 (n_rows, 2)."""
+    n_rows = len(indptr) - 1
+    out = np.zeros((n_rows, 2))
+    for a in range(n_rows):
+        sx = sy = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            f = (phi[j[p]] - base[a]) * _weight(r[p], re) / (r[p] * r[p])
+            sx += f * dx[p, 0]
+            sy += f * dx[p, 1]
+        out[a, 0] = sx
+        out[a, 1] = sy
+    return out
+
+
+@jit
+def moment_sum(indptr, dx, r, re):
+    """sum_j w_ij r_ij (x) r_ij / |r_ij|^2 as (n_rows, 3): xx, xy, yy."""
+    n_rows = len(indptr) - 1
+    out = np.zeros((n_rows, 3))
+    for a in range(n_rows):
+        sxx = sxy = syy = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            f = _weight(r[p], re) / (r[p] * r[p])
+            sxx += f * dx[p, 0] * dx[p, 0]
+            sxy += f * dx[p, 0] * dx[p, 1]
+            syy += f * dx[p, 1] * dx[p, 1]
+        out[a, 0] = sxx
+        out[a, 1] = sxy
+        out[a, 2] = syy
+    return out
+
+
+@jit
+def symmetric_gradient_sum(indptr, j, dx, r, phi, phi_hat, re):
+    """sum_j [(phi_i + phi_j) - (phi_hat_i + phi_hat_j)] r_ij w_ij / |r_ij|^2 (n_rows, 2)."""
+    n_rows = len(indptr) - 1
+    out = np.zeros((n_rows, 2))
+    for a in range(n_rows):
+        sx = sy = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            k = j[p]
+            f = (phi[a] + phi[k] - phi_hat[a] - phi_hat[k]) * _weight(r[p], re) / (r[p] * r[p])
+            sx += f * dx[p, 0]
+            sy += f * dx[p, 1]
+        out[a, 0] = sx
+        out[a, 1] = sy
+    return out
+
+
+@jit
+def divergence_sum(indptr, j, dx, r, u, re):
+    """sum_j (u_j - u_i).r_ij w_ij / |r_ij|^2."""
+    n_rows = len(indptr) - 1
+    out = np.zeros(n_rows)
+    for a in range(n_rows):
+        s = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            k = j[p]
+            f = ((u[k, 0] - u[a, 0]) * dx[p, 0] + (u[k, 1] - u[a, 1]) * dx[p, 1])
+            s += f * _weight(r[p], re) / (r[p] * r[p])
+        out[a] = s
+    return out
+
+
+@jit
+def rate_sum(indptr, j, dx, r, u, re):
+    """sum over r_ij < re of -re (r_ij . u_ij) / |r_ij|^3: the number-density rate."""
+    n_rows = len(indptr) - 1
+    out = np.zeros(n_rows)
+    for a in range(n_rows):
+        s = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            if r[p] < re:
+                k = j[p]
+                f = ((u[k, 0] - u[a, 0]) * dx[p, 0] + (u[k, 1] - u[a, 1]) * dx[p, 1])
+                s += -re * f / r[p] ** 3.0
+        out[a] = s
+    return out
+
+
+@jit
+def row_minimum(indptr, own, values):
+    """min(own_a, values over row a's pairs) of every row (values (P,): one per pair)."""
+    n_rows = len(indptr) - 1
+    out = np.empty(n_rows)
+    for a in range(n_rows):
+        m = own[a]
+        for p in range(indptr[a], indptr[a + 1]):
+            v = values[p]
+            if v < m or v != v:  # a nan propagates, as in np.minimum
+                m = v
+        out[a] = m
+    return out
+
+
+@jit
+def collision_sum(indptr, j, dx, r, vel, heavy, moves, distance, restitution):
+    """Velocity change of the rows from the pairs closer than ``distance`` that approach:
+    sum_j (1 + e) s_j (v_ij . n) n, n = r_ij/|r_ij|, s_j = 1 where ``heavy`` (walls) else 1/2,
+    rows that do not move get none. (n_rows, 2) [m/s]."""
+    n_rows = len(indptr) - 1
+    out = np.zeros((n_rows, 2))
+    for a in range(n_rows):
+        if not moves[a]:
+            continue
+        sx = sy = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            if r[p] < distance:
+                k = j[p]
+                n0, n1 = dx[p, 0] / r[p], dx[p, 1] / r[p]
+                vn = (vel[k, 0] - vel[a, 0]) * n0 + (vel[k, 1] - vel[a, 1]) * n1
+                if vn < 0:
+                    f = (1 + restitution) * (1.0 if heavy[k] else 0.5) * vn
+                    sx += f * n0
+                    sy += f * n1
+        out[a, 0] = sx
+        out[a, 1] = sy
+    return out
