@@ -66,8 +66,15 @@ class NeighbourList:
 
     def subset(self, keep: np.ndarray) -> NeighbourList:
         """The sub-list of the pairs where ``keep`` (P,) is true."""
-        return NeighbourList(*kernels.select_pairs(self.indptr, np.asarray(keep, bool), self.j,
-                                                   self.dx, self.r), self.n_rows, self.radius)
+        return NeighbourList(*kernels.select_pairs(self.indptr, np.asarray(keep, bool), False,
+                                                   self.j, self.dx, self.r),
+                             self.n_rows, self.radius)
+
+    def with_neighbours(self, keep: np.ndarray) -> NeighbourList:
+        """The sub-list of the pairs whose neighbour j has ``keep[j]`` (N,) true."""
+        return NeighbourList(*kernels.select_pairs(self.indptr, np.asarray(keep, bool), True,
+                                                   self.j, self.dx, self.r),
+                             self.n_rows, self.radius)
 
 
 def _length(dx: np.ndarray) -> np.ndarray:

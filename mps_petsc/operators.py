@@ -150,20 +150,12 @@ def gradient_corrected(nl: NeighbourList, phi: np.ndarray, re: float, n0: float,
     nearly singular (ratio of its eigenvalues below ``min_condition``: one-sided or sparse
     neighbourhoods, a splash) the standard gradient is kept. Returns (n_rows, 2), phi per m.
     """
-    g = gradient(nl, phi, re, n0, phi_min)
-    m = DIM / n0 * moment_matrix(nl, re)
-    trace = m[:, 0, 0] + m[:, 1, 1]
-    det = m[:, 0, 0] * m[:, 1, 1] - m[:, 0, 1] ** 2
-    # eigenvalue ratio of the symmetric 2x2 M: l_min/l_max from the trace and determinant
-    root = np.sqrt(np.maximum(trace**2 / 4 - det, 0.0))
-    l_max, l_min = trace / 2 + root, trace / 2 - root
-    ok = l_min > min_condition * np.maximum(l_max, 1e-300)
-    out = g.copy()
-    inv_det = 1.0 / det[ok]
-    gx, gy = g[ok, 0], g[ok, 1]
-    out[ok, 0] = inv_det * (m[ok, 1, 1] * gx - m[ok, 0, 1] * gy)
-    out[ok, 1] = inv_det * (m[ok, 0, 0] * gy - m[ok, 0, 1] * gx)
-    return out
+    phi = np.ascontiguousarray(phi, dtype=float)
+    base = phi[: nl.n_rows] if phi_min is None else np.ascontiguousarray(phi_min, dtype=float)
+    # the eigenvalue ratio l_min/l_max of the symmetric 2x2 (d/n0) M_i from its trace and
+    # determinant, and the 2x2 solve, per row in the kernel
+    return kernels.corrected_gradient(nl.indptr, nl.j, nl.dx, nl.r, phi, base, re, DIM / n0,
+                                      min_condition)
 
 
 def divergence(nl: NeighbourList, u: np.ndarray, re: float, n0: float) -> np.ndarray:

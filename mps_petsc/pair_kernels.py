@@ -118,21 +118,22 @@ def _rows(indptr):
 
 
 @jit
-def select_pairs(indptr, keep, j, dx, r):
-    """The pairs where ``keep`` (P,) is true, rows and order kept: indptr, i, j, dx, r."""
+def select_pairs(indptr, keep, by_neighbour, j, dx, r):
+    """The pairs where ``keep`` is true, rows and order kept: indptr, i, j, dx, r. ``keep`` has
+    one flag per pair, or with ``by_neighbour`` one per particle, read at the neighbour j."""
     n_rows = len(indptr) - 1
     out = np.zeros(n_rows + 1, np.int64)
     for a in range(n_rows):
         m = 0
         for p in range(indptr[a], indptr[a + 1]):
-            if keep[p]:
+            if keep[j[p]] if by_neighbour else keep[p]:
                 m += 1
         out[a + 1] = out[a] + m
     size = out[n_rows]
     j2, dx2, r2 = np.empty(size, np.int64), np.empty((size, 2)), np.empty(size)
     at = 0
     for p in range(indptr[n_rows]):
-        if keep[p]:
+        if keep[j[p]] if by_neighbour else keep[p]:
             j2[at] = j[p]
             dx2[at, 0] = dx[p, 0]
             dx2[at, 1] = dx[p, 1]
@@ -264,6 +265,41 @@ def moment_sum(indptr, dx, r, re):
         out[a, 0] = sxx
         out[a, 1] = sxy
         out[a, 2] = syy
+    return out
+
+
+@jit
+def corrected_gradient(indptr, j, dx, r, phi, base, re, c, min_condition):
+    """C_i c sum_j (phi_j - base_i) r_ij w_ij / |r_ij|^2, C_i = [c M_i]^-1 with M_i of
+    :func:`moment_sum`; the uncorrected sum where the eigenvalue ratio l_min/l_max of c M_i is
+    not above ``min_condition`` (n_rows, 2). One pass over the pairs for both sums."""
+    n_rows = len(indptr) - 1
+    out = np.empty((n_rows, 2))
+    for a in range(n_rows):
+        sx = sy = sxx = sxy = syy = 0.0
+        for p in range(indptr[a], indptr[a + 1]):
+            w = _weight(r[p], re)
+            r2 = r[p] * r[p]
+            f = (phi[j[p]] - base[a]) * w / r2
+            sx += f * dx[p, 0]
+            sy += f * dx[p, 1]
+            g = w / r2
+            sxx += g * dx[p, 0] * dx[p, 0]
+            sxy += g * dx[p, 0] * dx[p, 1]
+            syy += g * dx[p, 1] * dx[p, 1]
+        gx, gy = c * sx, c * sy
+        mxx, mxy, myy = c * sxx, c * sxy, c * syy
+        trace = mxx + myy
+        det = mxx * myy - mxy * mxy
+        root = np.sqrt(max(trace * trace / 4 - det, 0.0))
+        l_max, l_min = trace / 2 + root, trace / 2 - root
+        if l_min > min_condition * max(l_max, 1e-300):
+            inv_det = 1.0 / det
+            out[a, 0] = inv_det * (myy * gx - mxy * gy)
+            out[a, 1] = inv_det * (mxx * gy - mxy * gx)
+        else:
+            out[a, 0] = gx
+            out[a, 1] = gy
     return out
 
 

@@ -289,7 +289,7 @@ class Stepper:
         # 5. correction with the pressure gradient at r*
         (p_all,) = self._with_ghosts(pattern, pressure)
         with self.timers("operators"):
-            nl_g = nl_sd.subset(kind_all[nl_sd.j] != Kind.DUMMY)
+            nl_g = nl_sd.with_neighbours(kind_all != Kind.DUMMY)
             p_min = ops.row_minimum(nl_g, pressure, p_all[nl_g.j])
         if sc.method.gradient == "cmps":
             (p_min_all,) = self._with_ghosts(pattern, p_min)
