@@ -103,8 +103,9 @@ def laplacian(nl: NeighbourList, phi: np.ndarray, re: float, n0: float, lambda0:
     """
     phi = np.ascontiguousarray(phi, dtype=float)
     c = 2 * DIM / (lambda0 * n0)
-    out = c * kernels.difference_sum(nl.indptr, nl.j, nl.r, phi.reshape(len(phi), -1), re)
-    return out.ravel() if phi.ndim == 1 else out
+    out = c * kernels.difference_sum(nl.indptr, nl.j, nl.r, phi[:, None] if phi.ndim == 1
+                                     else phi, re)
+    return out[:, 0] if phi.ndim == 1 else out
 
 
 def row_minimum(nl: NeighbourList, own: np.ndarray, values_j: np.ndarray) -> np.ndarray:

@@ -164,3 +164,24 @@ def test_collision_impulse_against_its_formula(scene):
     got = collision_impulse(nl, u, kind, moves, distance, e)
     assert np.count_nonzero(f) > 50
     close(got, np.column_stack([s(f * n[:, 0]), s(f * n[:, 1])]))
+
+
+def test_every_operator_on_a_rank_without_particles():
+    """A rank with no particles (strip bounds beyond the fluid) still calls every operator."""
+    nl = find_neighbours(np.zeros((0, 2)), 2.1 * L0)
+    none, vec = np.zeros(0), np.zeros((0, 2))
+    re, n0 = 2.1 * L0, 6.54
+    assert ops.number_density(nl, re).shape == (0,)
+    assert ops.laplacian(nl, none, re, n0, 1e-4).shape == (0,)
+    assert ops.laplacian(nl, vec, re, n0, 1e-4).shape == (0, 2)
+    assert ops.row_minimum(nl, none, none).shape == (0,)
+    for grad in (ops.gradient(nl, none, re, n0), ops.gradient_corrected(nl, none, re, n0),
+                 ops.gradient_cmps(nl, none, none, re, n0),
+                 ops.concentration_gradient(nl, re, n0),
+                 collision_impulse(nl, vec, np.zeros(0, np.int8), np.zeros(0, bool), L0, 0.2)):
+        assert grad.shape == (0, 2)
+    for value in (ops.divergence(nl, vec, re, n0), ops.number_density_rate(nl, vec, re),
+                  ops.distribution(nl, re, n0), ops.row_sum(nl, none)):
+        assert value.shape == (0,)
+    assert len(nl.moved_within(np.zeros((0, 2)), re).j) == 0
+    assert len(nl.with_neighbours(np.zeros(0, bool)).j) == 0
