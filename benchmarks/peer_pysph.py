@@ -9,7 +9,8 @@ What is measured
       the dam-break scene's own method (``OUR_METHOD``: ``standard``, the minimum-pressure
       gradient, our closest to Martin & Moyce of the stable methods), CG + hypre, an
       adaptive step with Courant limit 0.2 and the cap dt = 1 ms x l0 / 0.0073 m, frames every
-      5 ms as the validation suite writes them);
+      5 ms as the validation suite writes them); ``--our-courant`` and ``--our-solver`` pick
+      other settings (e.g. 0.4 and ``icc``, the cheapest with the same front);
     * PySPH (https://pysph.readthedocs.io), one process, no OpenMP, with each scheme given:
       ``wcsph`` (weakly compressible SPH, Tait equation of state), ``edac`` (entropically
       damped artificial compressibility), ``iisph`` (implicit incompressible SPH, relaxed
@@ -283,13 +284,25 @@ def run_env() -> dict:
 OUR_METHOD = "standard"
 
 
-def our_overrides(spacing: float, t_end: float) -> list[str]:
-    """``--set`` arguments of our dam-break run: the sweep's base point at this spacing."""
+#: Our KSP choices (``--our-solver``): PETSc options added to the command, with
+#: ``-ksp_rtol 1e-8`` except for the direct solver.
+OUR_SOLVERS = {"hypre": [], "icc": ["-pc_type", "icc"], "jacobi": ["-pc_type", "jacobi"],
+               "gamg": ["-pc_type", "gamg"],
+               "mumps": ["-pc_type", "lu", "-pc_factor_mat_solver_type", "mumps"]}
+
+
+def our_overrides(spacing: float, t_end: float, courant: float = COURANT) -> list[str]:
+    """``--set`` arguments of our dam-break run at this spacing: the scene's method, an
+    adaptive step with Courant limit ``courant`` under the cap dt = 1 ms x l0 / 0.0073 m."""
     dt = DT_REF[0] * spacing / DT_REF[1]
     return [f"particles.spacing={spacing!r}", f"time.end={t_end!r}",
             f"output.interval={OUTPUT_INTERVAL!r}", "time.adaptive=true",
-            f"time.courant={COURANT:g}", f"time.dt={dt:.6g}",
+            f"time.courant={courant:g}", f"time.dt={dt:.6g}",
             *validate.method_overrides(OUR_METHOD)]
+
+
+def our_petsc_options(solver: str) -> list[str]:
+    return OUR_SOLVERS[solver] + ([] if solver == "mumps" else ["-ksp_rtol", "1e-8"])
 
 
 def _save(path: Path, **record) -> None:
@@ -303,15 +316,18 @@ def _load(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
-def run_ours(spacing: float, t_end: float, rundir: Path, timeout: float) -> dict:
+def run_ours(spacing: float, t_end: float, rundir: Path, timeout: float,
+             courant: float = COURANT, solver: str = "hypre") -> dict:
     """One run of our solver on one rank; its record (:func:`analyse_ours`)."""
     name = f"ours__l{spacing:.6g}"
     h5, runlog, log = (rundir / f"{name}{e}" for e in (".h5", ".runlog", ".log"))
-    sets = [a for s in our_overrides(spacing, t_end) for a in ("--set", s)]
+    sets = [a for s in our_overrides(spacing, t_end, courant) for a in ("--set", s)]
     cmd = ["mpirun", "--bind-to", "none", "-n", "1", sys.executable, "-m", "mps_petsc",
-           "dam_break", "-o", str(h5), "--overwrite", "--quiet", "--log", str(runlog), *sets]
+           "dam_break", "-o", str(h5), "--overwrite", "--quiet", "--log", str(runlog), *sets,
+           *our_petsc_options(solver)]
     code, wall, cpu = spawn(cmd, run_env(), log, timeout)
-    _save(rundir / f"{name}.json", exit=code, wall_s=wall, cpu_s=cpu, command=cmd)
+    _save(rundir / f"{name}.json", exit=code, wall_s=wall, cpu_s=cpu, command=cmd,
+          courant=courant, solver=solver)
     return analyse_ours(spacing, rundir)
 
 
@@ -326,8 +342,10 @@ def analyse_ours(spacing: float, rundir: Path) -> dict:
         status = validate._outcome(rec["exit"], log.read_text(), h5)
     analysis = validate.analyse_dam_break(h5)
     sim = validate.last_frame_time(h5) if status["status"] == "ok" else status["fail_time"]
-    return {"code": "mps_petsc", "method": OUR_METHOD, "solver": "hypre",
-            "rtol": "1e-08", "dt_mode": f"adaptive:{COURANT:g}", "spacing": spacing,
+    solver = rec.get("solver", "hypre")
+    return {"code": "mps_petsc", "method": OUR_METHOD, "solver": solver,
+            "rtol": "" if solver == "mumps" else "1e-08",
+            "dt_mode": f"adaptive:{rec.get('courant', COURANT):g}", "spacing": spacing,
             "particles": _our_particles(h5), "sim_time_s": sim, "wall_s": rec["wall_s"],
             "cpu_s": rec["cpu_s"],
             "loop_s": loop_seconds(runlog.read_text() if runlog.exists() else "", "ours"),
@@ -561,7 +579,8 @@ def _check(spacings: Sequence[float], schemes: Sequence[str]) -> None:
 def run_records(spacings: Sequence[float], outdir: Path, schemes: Sequence[str] =
                 DEFAULT_SCHEMES, ours: bool = True, t_end: float | None = None,
                 repeat: int = 1, timeout: float = 7200.0, reanalyse: bool = False,
-                log=sys.stderr) -> list[dict]:
+                log=sys.stderr, courant: float = COURANT, solver: str = "hypre"
+                ) -> list[dict]:
     """Per spacing: our run (if ``ours``), then each PySPH scheme, one after the other; each
     repeated ``repeat`` times and the fastest kept. Records as :func:`analyse_pysph` returns.
     With ``reanalyse``, nothing is run: the records come from the files of earlier runs."""
@@ -580,7 +599,7 @@ def run_records(spacings: Sequence[float], outdir: Path, schemes: Sequence[str] 
             runs = []
             for k in range(repeat):
                 if code == "mps_petsc":
-                    runs.append(run_ours(l0, t_end, rundir, timeout))
+                    runs.append(run_ours(l0, t_end, rundir, timeout, courant, solver))
                 else:
                     runs.append(run_pysph(py, scheme, l0, t_end, rundir, timeout,
                                           warmup=k == 0))
@@ -616,6 +635,11 @@ def parser() -> argparse.ArgumentParser:
                     "fastest is kept (default 1)")
     ap.add_argument("--timeout", type=float, default=7200.0, help="per run [s]")
     ap.add_argument("--no-ours", action="store_true", help="PySPH only")
+    ap.add_argument("--our-courant", type=float, default=COURANT,
+                    help=f"our adaptive step's Courant limit (default {COURANT:g})")
+    ap.add_argument("--our-solver", choices=sorted(OUR_SOLVERS), default="hypre",
+                    help="our KSP: CG with hypre BoomerAMG (default), ICC(0), Jacobi or GAMG, "
+                    "or MUMPS")
     ap.add_argument("--reanalyse", action="store_true", help="run nothing: tables, CSV and "
                     "figure from the runs already in OUTDIR/runs (their recorded times; of "
                     "repeated runs, the last)")
@@ -635,12 +659,15 @@ def main(argv: Sequence[str] | None = None) -> int:
             args.schemes = ["wcsph"]
     if args.repeat < 1:
         ap.error("--repeat must be at least 1")
+    if not 0 < args.our_courant <= 2:
+        ap.error("--our-courant must be in (0, 2]")
     if args.t_end is not None and not args.t_end >= 2 * OUTPUT_INTERVAL:
         ap.error(f"--t-end must be at least {2 * OUTPUT_INTERVAL:g} s")
     try:
         records = run_records(args.spacings, args.outdir, args.schemes, ours=not args.no_ours,
                               t_end=args.t_end, repeat=args.repeat, timeout=args.timeout,
-                              reanalyse=args.reanalyse)
+                              reanalyse=args.reanalyse, courant=args.our_courant,
+                              solver=args.our_solver)
     except (PeerError, SceneError) as e:
         print(f"peer_pysph: error: {e}", file=sys.stderr)
         return 2

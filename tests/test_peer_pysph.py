@@ -139,3 +139,15 @@ def test_step_counts_from_both_logs():
              "INFO|...|Writing output at time 0.4, iteration 3611, dt = 2.1e-05\n")
     assert peer.step_count(pysph, "pysph") == 3611
     assert peer.step_count("", "pysph") is None
+
+
+def test_our_settings_reach_the_command_line():
+    """--our-courant sets the scene's Courant limit; --our-solver adds its PETSc options (a
+    relative tolerance for the Krylov solvers, none for the direct one)."""
+    assert "time.courant=0.4" in peer.our_overrides(0.0146, 0.4, courant=0.4)
+    assert peer.our_petsc_options("icc") == ["-pc_type", "icc", "-ksp_rtol", "1e-8"]
+    assert peer.our_petsc_options("hypre") == ["-ksp_rtol", "1e-8"]
+    assert "-ksp_rtol" not in peer.our_petsc_options("mumps")
+    with pytest.raises(SystemExit) as e:
+        peer.main(["--our-courant", "0", "--no-ours"])
+    assert e.value.code == 2
