@@ -842,7 +842,7 @@ CASES: dict[str, Case] = {
         name="solitary_long", title="Solitary wave (16 m channel)",
         base=(),
         spacing={"coarse": 0.05, "fine": 0.025},
-        convergence={"coarse": (0.1, 0.05), "fine": (0.1, 0.05, 0.025)},
+        convergence={"coarse": (0.1, 0.05), "fine": (0.1, 0.05, 0.025, 0.0125)},
         dt=(0.005, 0.025), metrics=SOLITARY_METRICS,
         convergence_metrics=("celerity_err", "height_err", "profile_rms"),
         analyse=analyse_solitary, plot=plot_solitary,
