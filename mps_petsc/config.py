@@ -71,6 +71,9 @@ class TimeSettings:
     adaptive: bool = spec(False, doc="shorten the step so that max|u| dt / l0 <= courant")
     courant: float = spec(0.2, "", "Courant-number limit of the adaptive step", lo=0.0,
                           hi=1.0, lo_open=True)
+    wave_limit: bool = spec(False, doc="the adaptive step also keeps sqrt(|g| h) dt / l0 <= "
+                            "courant, h the fluid's height along gravity: the speed of long "
+                            "gravity waves, which still water carries while it hardly moves")
 
 
 @dataclass

@@ -205,18 +205,28 @@ class Stepper:
 
     def stable_dt(self) -> float:
         """The adaptive step [s]: time.dt, shortened so that max|u| dt / l0 <= time.courant
-        (collective)."""
+        and, with time.wave_limit, sqrt(|g| h) dt / l0 <= time.courant (collective)."""
         p = self.particles
         fluid = p.kind == Kind.FLUID
         speed = np.hypot(p.velocity[fluid, 0], p.velocity[fluid, 1])
         u_max = self.decomp.max(float(speed.max()) if len(speed) else 0.0)
         # the step must also hold a particle starting from rest: g dt^2 <= courant l0
         g = float(np.hypot(*self.gravity))
+        courant, l0 = self.scene.time.courant, self.c.l0
         limits = [self.scene.time.dt]
         if u_max > 0:
-            limits.append(self.scene.time.courant * self.c.l0 / u_max)
+            limits.append(courant * l0 / u_max)
         if g > 0:
-            limits.append(np.sqrt(self.scene.time.courant * self.c.l0 / g))
+            limits.append(np.sqrt(courant * l0 / g))
+        if self.scene.time.wave_limit and g > 0:
+            # long-wave speed sqrt(g h), h the water's height along gravity [m]: the extent
+            # of the particle centres plus l0 (each centre lies l0/2 inside the water)
+            up = -np.asarray(self.gravity) / g
+            height = p.position[fluid] @ up
+            top = self.decomp.max(float(height.max()) if len(height) else -np.inf)
+            bottom = self.decomp.min(float(height.min()) if len(height) else np.inf)
+            if top >= bottom:
+                limits.append(courant * l0 / np.sqrt(g * (top - bottom + l0)))
         return min(limits)
 
     def step(self, dt: float | None = None) -> StepReport:

@@ -143,3 +143,25 @@ def test_adaptive_step_keeps_the_courant_limit_and_lands_on_frames(tmp_path, sol
     assert max(speeds) > 1.5 and steps > 0.2 / 0.001
     # a frame's step was chosen from the speeds at its start, within 10 % of the frame's own
     assert np.all(dts * np.array(speeds[1:]) / l0 <= courant * 1.1)
+
+
+@pytest.mark.mpi
+@pytest.mark.timeout(300)
+def test_wave_limit_bounds_the_adaptive_step_of_still_water(tmp_path, solver_run):
+    """Still water barely moves, so only the long-wave limit holds its adaptive step: every
+    step stays within courant l0 / sqrt(g h) (h = 0.5 m, the tank's water), well below the
+    cap of 0.01 s that the flow speed alone would allow."""
+    import h5py
+
+    out = tmp_path / "tank.h5"
+    res = solver_run(["tank", "-o", str(out), "--quiet", "--set", "particles.spacing=0.05",
+                      "--set", "time.end=0.3", "--set", "output.interval=0.1",
+                      "--set", "time.adaptive=true", "--set", "time.dt=0.01",
+                      "--set", "time.wave_limit=true"], ranks=2)
+    assert res.returncode == 0, res.stderr
+    with h5py.File(out) as f:
+        dts = np.array([f["frames"][k].attrs["dt"] for k in sorted(f["frames"])[1:]])
+        steps = f.attrs["steps"]
+    limit = 0.2 * 0.05 / np.sqrt(9.81 * 0.5)  # 4.5 ms
+    assert np.all(dts <= limit * 1.02)  # h from the particle centres + l0: within 2 %
+    assert steps >= 0.3 / limit
