@@ -229,6 +229,16 @@ COLUMNS = [  # (header, key, format)
 ]
 
 
+def write_csv(path, rows: list[dict]) -> None:
+    """Every row to ``path``, the columns being every key any row has (sorted)."""
+    keys = sorted({key for r in rows for key in r})
+    with open(path, "w", newline="") as f:
+        w = csv.DictWriter(f, fieldnames=keys)
+        w.writeheader()
+        w.writerows(rows)
+    print(f"wrote {path}")
+
+
 def table(rows: list[dict], columns: list[tuple[str, str, str]] = COLUMNS) -> str:
     """Rows as a right-aligned text table of ``columns`` (header, key, format)."""
     cells = [[h for h, _, _ in columns]]
@@ -296,12 +306,7 @@ def driver(args: argparse.Namespace, petsc_args: list[str]) -> int:
         for r in rows:
             print(f"  {r['command']}")
         if args.csv:
-            keys = list(rows[0])
-            with open(args.csv, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=keys)
-                w.writeheader()
-                w.writerows(rows)
-            print(f"wrote {args.csv}")
+            write_csv(args.csv, rows)
     print(f"sweep took {time.perf_counter() - t_sweep:.0f} s", file=sys.stderr)
     return 1 if failed else 0
 

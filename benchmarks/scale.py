@@ -48,7 +48,6 @@ How to run
 from __future__ import annotations
 
 import argparse
-import csv
 import os
 import sys
 import time
@@ -320,12 +319,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         if rows and args.csv:
-            keys = sorted({key for r in rows for key in r})
-            with open(args.csv, "w", newline="") as f:
-                w = csv.DictWriter(f, fieldnames=keys)
-                w.writeheader()
-                w.writerows(rows)
-            print(f"wrote {args.csv}")
+            phase_timing.write_csv(args.csv, rows)
     print(f"took {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     return 0
 

@@ -266,30 +266,28 @@ def front_errors(T: np.ndarray, Z: np.ndarray, refs: dict[str, np.ndarray],
                T_end=float(T[use].max()))
     if use_ko.any():
         out["ko_err_mean"] = 100 * float(np.mean(np.abs(Z[use_ko] - ko[use_ko]) / ko[use_ko]))
-    out.update(front_speed_and_lag(T[use], Z[use], mm1, mm2, T))
+    out.update(front_speed_and_lag(T[use], Z[use], T, mean))
     return out
 
 
 SPEED_FROM = 1.5  # the front speed is fitted over T >= 1.5, past the column's acceleration
 
 
-def front_speed_and_lag(T: np.ndarray, Z: np.ndarray, mm1: np.ndarray, mm2: np.ndarray,
-                        T_ref: np.ndarray) -> dict[str, float]:
+def front_speed_and_lag(T: np.ndarray, Z: np.ndarray, T_ref: np.ndarray, Z_ref: np.ndarray
+                        ) -> dict[str, float]:
     """Two diagnostics that tell a front that starts early from one that runs fast.
 
     ``speed_err`` [%]: least-squares slope dZ/dT of the front over T >= ``SPEED_FROM`` of the
-    compared samples (T, Z), against the slope of the Martin & Moyce band mean (``mm1``,
-    ``mm2`` at times ``T_ref``) over the same T. ``lead_T``: by how much earlier (in T) the
-    front reaches each position Z than the band mean does, averaged over the samples
-    (positive = ahead; ``lead_T`` / sqrt(2 g / a) is the same in seconds). A front ahead by a
-    constant lead and at the right speed was released early, or the experiment late.
+    compared samples (T, Z), against the slope of the Martin & Moyce band mean (``Z_ref`` at
+    times ``T_ref``, ascending; NaN outside the data) over the same T. ``lead_T``: by how
+    much earlier (in T) the front reaches each position Z than the band mean does, averaged
+    over the samples (positive = ahead; ``lead_T`` / sqrt(2 g / a) is the same in seconds).
+    A front ahead by a constant lead and at the right speed was released early, or the
+    experiment late.
     """
     out = {"speed_err": math.nan, "lead_T": math.nan}
-    mean = 0.5 * (mm1 + mm2)
-    ok = np.isfinite(mean)
-    t_ref, z_ref = T_ref[ok], mean[ok]
-    order = np.argsort(t_ref)
-    t_ref, z_ref = t_ref[order], z_ref[order]
+    ok = np.isfinite(Z_ref)
+    t_ref, z_ref = T_ref[ok], Z_ref[ok]
     late = T >= SPEED_FROM
     if late.sum() >= 3:
         ref_late = np.interp(T[late], t_ref, z_ref)

@@ -209,14 +209,19 @@ def synthetic_dam_break(path, z_of_T, l0: float = 0.0073) -> None:
     write_run(path, scene, frames)
 
 
+def martin_moyce_band_mean(refs):
+    """Z(T) of the mean of the two Martin & Moyce curves (NaN outside their data)."""
+    def band_mean(T):
+        return 0.5 * (v.interp_reference(refs["martin_moyce_1952_a_1.125in"], T)
+                      + v.interp_reference(refs["martin_moyce_1952_a_2.25in"], T))
+    return band_mean
+
+
 def test_dam_break_analysis_reproduces_a_given_front(tmp_path):
     """A front on the Martin & Moyce band's mean has no error and stays in the band; one 10 %
     ahead has a mean error and bias of 10 %; Z(T) is read back as written."""
     refs = v.load_fronts()
-
-    def band_mean(T):
-        return 0.5 * (v.interp_reference(refs["martin_moyce_1952_a_1.125in"], T)
-                      + v.interp_reference(refs["martin_moyce_1952_a_2.25in"], T))
+    band_mean = martin_moyce_band_mean(refs)
 
     def z_exact(T):
         return np.where(T < 1.0, 1.0 + 0.4 * T, band_mean(np.clip(T, 1.0, 3.2)))
@@ -246,10 +251,7 @@ def test_dam_break_lead_and_speed_separate_an_early_start_from_a_fast_front(tmp_
     earlier in T is 0.25 ahead (to 0.01 in T, the error of interpolating the band at 61
     frames: 0.9 ms)."""
     refs = v.load_fronts()
-
-    def band_mean(T):
-        return 0.5 * (v.interp_reference(refs["martin_moyce_1952_a_1.125in"], T)
-                      + v.interp_reference(refs["martin_moyce_1952_a_2.25in"], T))
+    band_mean = martin_moyce_band_mean(refs)
 
     def z_ref(T):
         return np.where(T < 0.9, 1.0 + 0.3 * T, band_mean(np.clip(T, 0.9, 4.0)))
