@@ -229,9 +229,8 @@ COLUMNS = [  # (header, key, format)
 ]
 
 
-def write_csv(path, rows: list[dict]) -> None:
-    """Every row to ``path``, the columns being every key any row has (sorted)."""
-    keys = sorted({key for r in rows for key in r})
+def write_csv(path, rows: list[dict], keys: list[str]) -> None:
+    """Every row to ``path`` with the columns ``keys``."""
     with open(path, "w", newline="") as f:
         w = csv.DictWriter(f, fieldnames=keys)
         w.writeheader()
@@ -306,7 +305,7 @@ def driver(args: argparse.Namespace, petsc_args: list[str]) -> int:
         for r in rows:
             print(f"  {r['command']}")
         if args.csv:
-            write_csv(args.csv, rows)
+            write_csv(args.csv, rows, list(rows[0]))
     print(f"sweep took {time.perf_counter() - t_sweep:.0f} s", file=sys.stderr)
     return 1 if failed else 0
 

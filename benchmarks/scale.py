@@ -319,7 +319,7 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     finally:
         if rows and args.csv:
-            phase_timing.write_csv(args.csv, rows)
+            phase_timing.write_csv(args.csv, rows, sorted({key for r in rows for key in r}))
     print(f"took {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     return 0
 
