@@ -285,7 +285,8 @@ OUR_METHOD = "standard"
 
 
 #: Our KSP choices (``--our-solver``): PETSc options added to the command, with
-#: ``-ksp_rtol 1e-8`` except for the direct solver.
+#: ``-ksp_rtol 1e-8`` except for the direct solver. The sweep's ``SOLVERS`` plus ICC(0); kept
+#: here because this script runs on its own, without the sweep's module.
 OUR_SOLVERS = {"hypre": [], "icc": ["-pc_type", "icc"], "jacobi": ["-pc_type", "jacobi"],
                "gamg": ["-pc_type", "gamg"],
                "mumps": ["-pc_type", "lu", "-pc_factor_mat_solver_type", "mumps"]}
