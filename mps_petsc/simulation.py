@@ -153,14 +153,17 @@ class RunMonitor:
         return out
 
 
-def _report_end(stepper: Stepper, monitor: RunMonitor, t_wall: float, comm) -> None:
-    """Steps, speed and KSP iterations of the run, and a line per kind of warning raised
-    (rank 0; not collective)."""
-    elapsed = _time.perf_counter() - t_wall
-    its = stepper.solver.total_iterations
+def _report_end(stepper: Stepper, monitor: RunMonitor, start: tuple[float, int, int],
+                comm) -> None:
+    """Steps, speed and KSP iterations of this invocation (``start`` = wall clock in s, step
+    index and KSP iterations when it began, so a restarted run counts only its own), and a
+    line per kind of warning raised (rank 0; not collective)."""
+    elapsed = _time.perf_counter() - start[0]
+    steps = stepper.step_index - start[1]
+    its = stepper.solver.total_iterations - start[2]
     log.info("%d steps in %s (%.1f steps/s), %d KSP iterations (%.1f per step)",
-             stepper.step_index, duration(elapsed), stepper.step_index / max(elapsed, 1e-9),
-             its, its / max(stepper.step_index, 1))
+             steps, duration(elapsed), steps / max(elapsed, 1e-9),
+             its, its / max(steps, 1))
     for line in monitor.summary() if comm.rank == 0 else []:
         log.warning("summary: %s", line)
 
@@ -224,7 +227,7 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
              "spacing": c.l0, "dt": scene.time.dt}
     writer = FrameWriter(output, comm, overwrite, attrs,
                          continue_after=None if restart is None else stepper.t)
-    monitor = t_wall = None
+    monitor = start = None
     try:
         log.info("scene '%s': %d particles, %s to t = %.4g s, %d ranks -> %s",
                  scene.scene.name, stepper.last.n_particles,
@@ -241,6 +244,9 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
         monitor = RunMonitor(c.l0)
         monitor.adaptive = scene.time.adaptive
         t_wall = _time.perf_counter()
+        # this invocation's start: a restarted run reports its own steps and speed
+        start = (t_wall, stepper.step_index, stepper.solver.total_iterations)
+        t_sim0 = stepper.t
         t_last_log = t_last_ck = t_wall
         t_ck = stepper.t
         while frames:
@@ -277,7 +283,7 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
                     save_checkpoint(ck_path, stepper, comm)
                 t_ck, t_last_ck = stepper.t, _time.perf_counter()
             if stop:
-                _report_end(stepper, monitor, t_wall, comm)
+                _report_end(stepper, monitor, start, comm)
                 raise Interrupted(
                     f"interrupted by signal at t = {stepper.t:.6g} s (step "
                     f"{stepper.step_index}); frames and a checkpoint are in {output} and "
@@ -287,15 +293,16 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
             if now - t_last_log > progress_every or not frames:
                 t_last_log = now
                 elapsed = now - t_wall
-                rate = stepper.t / elapsed  # simulated seconds per second
+                rate = (stepper.t - t_sim0) / elapsed  # simulated seconds per second
                 log.info("t = %.4g s of %.4g  step %d  dt %.3g s  %.1f steps/s  eta %s  "
                          "ksp its %d (mean %.1f)  particles %d  max speed %.3g m/s",
-                         stepper.t, end, stepper.step_index, dt, stepper.step_index / elapsed,
+                         stepper.t, end, stepper.step_index, dt,
+                         (stepper.step_index - start[1]) / elapsed,
                          duration((end - stepper.t) / rate) if rate > 0 else "?",
                          rep.ksp_iterations,
                          stepper.solver.total_iterations / max(stepper.step_index, 1),
                          rep.n_particles, rep.max_speed)
-        _report_end(stepper, monitor, t_wall, comm)
+        _report_end(stepper, monitor, start, comm)
         solver = stepper.solver.describe()
         writer.set_attrs({"ksp_type": solver["ksp_type"], "pc_type": solver["pc_type"],
                           "ksp_iterations_total": stepper.solver.total_iterations,
@@ -308,7 +315,7 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
     except (StabilityError, SolverDiverged):
         # raised on every rank alike: the file can be closed collectively, keeping its frames
         if monitor is not None:
-            _report_end(stepper, monitor, t_wall, comm)
+            _report_end(stepper, monitor, start, comm)
         writer.close()
         raise
     finally:

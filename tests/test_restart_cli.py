@@ -1,6 +1,7 @@
 """Long jobs: SIGTERM writes a frame and a checkpoint and exits 3; --restart continues the run
 and its output file, and the result equals the uninterrupted run."""
 
+import re
 import signal
 import subprocess
 import sys
@@ -49,11 +50,16 @@ def test_sigterm_then_restart_equals_the_straight_run(tmp_path, solver_run):
     assert ck.exists()
     with h5py.File(ck) as f:
         t_stop = float(f.attrs["time"])
+        step_stop = int(f.attrs["step"])
     assert 0 < t_stop < 0.4
 
-    res = solver_run(["--restart", str(ck), "-o", str(out), "-ksp_rtol", "1e-12", "--quiet"],
-                     ranks=2)
+    res = solver_run(["--restart", str(ck), "-o", str(out), "-ksp_rtol", "1e-12"], ranks=2)
     assert res.returncode == 0, res.stderr
+    # the closing summary counts the steps of this invocation, not those before the checkpoint
+    with h5py.File(out) as f:
+        steps_total = int(f.attrs["steps"])
+    summary = re.search(r"(\d+) steps in ", res.stderr)
+    assert summary and int(summary.group(1)) == steps_total - step_stop > 0, res.stderr
     a, b = read_frames(straight), read_frames(out)
     # every scheduled frame, plus the one written when the signal came
     times_b = [round(f["time"], 9) for f in b]
