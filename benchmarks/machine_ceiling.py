@@ -1,0 +1,291 @@
+"""What 2 MPI ranks can gain over 1 on this machine: the ceiling of the solver's strong scaling.
+
+What is measured
+    The same fixed work on 1 rank and on R ranks (``--ranks``, default 1 2), split evenly, each
+    timed from a barrier to the slowest rank's end, best of ``--repeat`` runs; speed-up = time
+    on 1 rank / time on R ranks. Four kinds of work:
+
+    * ``compute``: a chain of dependent multiply-adds in registers (compiled with numba, no
+      memory traffic), ``--compute-iterations`` in all. Its speed-up shows whether the ranks
+      get whole cores: 2.0 on two free cores, less where the cores share execution units (SMT
+      siblings) or are taken by other jobs;
+    * ``triad``: the STREAM triad a = b + s c (compiled loop) over three arrays of
+      ``--stream-mb`` MB in all, far larger than the last-level cache; its speed-up is that
+      of the memory bandwidth, which bounds every sparse-matrix kernel;
+    * ``matmult``: PETSc MatMult of an MPS-like pressure matrix: the Laplacian of
+      MPS_NOTES.md on a square lattice of ``--nx`` x ``--ny`` unknowns (the channel's aspect;
+      default 1000 x 200 = 200,000), weight w = re/r - 1 with re = 2.1 l0 (12 neighbours), the
+      neighbours outside the lattice at known zero pressure (a free surface all round) and a
+      compressibility term 1e-3 of the diagonal. Rows are numbered column by column, so PETSc's
+      contiguous row blocks are the solver's strips along the channel;
+    * ``ksp``: KSP set-up and solve of that matrix, rtol 1e-8 from a zero guess, with each
+      preconditioner of ``--pcs`` (default hypre BoomerAMG, the code's default, GAMG, and
+      ICC(0), which on R ranks is block Jacobi with ICC(0) blocks and so takes more iterations).
+
+    These are the kernels that take 65 % of the MPS step at 200,000 particles (``./run bench
+    scale --measure strong``): if PETSc's own kernels gain less than 1.7x on 2 ranks, the
+    whole step cannot either.
+
+How to run
+    ./run bench ceiling [--ranks 1 2] [--repeat 3] [--nx 1000] [--ny 200] [--quick]
+                        [--pcs hypre gamg icc] [--csv FILE]
+
+    The top level must not run under MPI: it launches ``mpirun -n R`` once per rank count and
+    run. The default takes about a minute; ``--quick`` uses a tiny lattice and arrays, to test
+    the script.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import phase_timing  # noqa: E402  (the launcher, the table and the CSV writer)
+
+MARKER = phase_timing.MARKER
+RE = 2.1        # interaction radius of the Laplacian, in lattice spacings
+COMPRESS = 1e-3  # compressibility term, as a fraction of an interior diagonal
+PCS = {"hypre": ["-pc_type", "hypre", "-pc_hypre_type", "boomeramg"],
+       "gamg": ["-pc_type", "gamg"], "icc": ["-pc_type", "icc"], "jacobi": ["-pc_type", "jacobi"]}
+
+
+def parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(description="Speed-up of compute, memory bandwidth and PETSc's "
+                                             "kernels on 2 ranks over 1 (see the docstring).")
+    ap.add_argument("--ranks", type=int, nargs="+", default=[1, 2], metavar="R")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per rank count, best kept (3)")
+    ap.add_argument("--nx", type=int, default=1000, help="lattice columns (1000)")
+    ap.add_argument("--ny", type=int, default=200, help="lattice rows (200)")
+    ap.add_argument("--matmults", type=int, default=100, help="MatMults timed (100)")
+    ap.add_argument("--compute-iterations", type=float, default=4e8,
+                    help="multiply-adds of the compute kernel, in all (4e8)")
+    ap.add_argument("--stream-mb", type=float, default=600, help="triad arrays, MB in all (600)")
+    ap.add_argument("--pcs", nargs="+", choices=sorted(PCS), default=["hypre", "gamg", "icc"])
+    ap.add_argument("--quick", action="store_true", help="tiny sizes, one run: a test")
+    ap.add_argument("--csv", help="write every figure to this CSV file")
+    ap.add_argument("--timeout", type=float, default=900, help="seconds per mpirun (900)")
+    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
+    return ap
+
+
+# -- worker: every measurement on the ranks of one mpirun ---------------------------------------
+def _kernels():
+    """The compiled compute and triad loops (numba; imported in the worker only)."""
+    import numba
+
+    @numba.njit(cache=False)
+    def spin(n):
+        x, y = 1.0, 0.5
+        for _ in range(n):
+            x = x * 0.9999999 + y
+            y = y * 0.9999999 + 1e-9
+        return x + y
+
+    @numba.njit(cache=False)
+    def triad(a, b, c, s):
+        for i in range(a.size):
+            a[i] = b[i] + s * c[i]
+
+    return spin, triad
+
+
+def lattice_csr(nx: int, ny: int, first: int, last: int):
+    """Rows first..last-1 of the MPS-like lattice Laplacian (see the docstring) as CSR
+    (indptr, columns, values), numbered row = ix * ny + iy; positive definite."""
+    import numpy as np
+
+    offsets = [(dx, dy) for dx in range(-2, 3) for dy in range(-2, 3)
+               if 0 < dx * dx + dy * dy < RE * RE]
+    w = np.array([RE / np.hypot(dx, dy) - 1 for dx, dy in offsets])
+    rows = np.arange(first, last)
+    ix, iy = rows // ny, rows % ny
+    cols, vals, keep = [], [], []
+    for (dx, dy), wk in zip(offsets, w, strict=True):
+        jx, jy = ix + dx, iy + dy
+        cols.append(jx * ny + jy)
+        vals.append(np.full(len(rows), -wk))
+        keep.append((jx >= 0) & (jx < nx) & (jy >= 0) & (jy < ny))
+    diag = w.sum() * (1 + COMPRESS)  # every neighbour counts, known (outside) ones as zero
+    cols.append(rows)
+    vals.append(np.full(len(rows), diag))
+    keep.append(np.ones(len(rows), bool))
+    c, v, k = np.stack(cols, 1), np.stack(vals, 1), np.stack(keep, 1)
+    order = np.argsort(np.where(k, c, -1), axis=1, kind="stable")  # sorted columns per row
+    c, v, k = (np.take_along_axis(a, order, 1) for a in (c, v, k))
+    indptr = np.zeros(len(rows) + 1, np.int64)
+    np.cumsum(k.sum(1), out=indptr[1:])
+    return indptr, c[k], v[k]
+
+
+def _timed(comm, fn, repeat: int = 1) -> float:
+    """Best over ``repeat`` of the time from a barrier to the slowest rank's end [s]."""
+    from mpi4py import MPI
+
+    best = float("inf")
+    for _ in range(repeat):
+        comm.Barrier()
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, comm.allreduce(time.perf_counter() - t0, op=MPI.MAX))
+    return best
+
+
+def worker(args: argparse.Namespace) -> None:
+    import numpy as np
+    import petsc4py
+
+    petsc4py.init(sys.argv[:1])
+    from mpi4py import MPI
+    from petsc4py import PETSc
+
+    comm = MPI.COMM_WORLD
+    out = {"ranks": comm.size}
+    spin, triad = _kernels()
+    spin(10)
+    n_spin = int(args.compute_iterations) // comm.size
+    out["compute_s"] = _timed(comm, lambda: spin(n_spin), 2)
+    n = int(args.stream_mb * 1e6 / 24) // comm.size
+    arrays = (np.zeros(n), np.ones(n), np.full(n, 2.0))
+    triad(*(v[:10] for v in arrays), 3.0)
+    out["triad_s"] = _timed(comm, lambda: triad(*arrays, 3.0), 3)
+    out["triad_gb_s"] = 24 * n * comm.size / out["triad_s"] / 1e9
+
+    N = args.nx * args.ny
+    first, last = (N * comm.rank) // comm.size, (N * (comm.rank + 1)) // comm.size
+    indptr, columns, values = lattice_csr(args.nx, args.ny, first, last)
+    csr = (indptr.astype(PETSc.IntType), columns.astype(PETSc.IntType), values)
+    pcomm = PETSc.COMM_WORLD
+    A = PETSc.Mat().createAIJ(size=((last - first, N), (last - first, N)), csr=csr, comm=pcomm)
+    A.assemble()
+    x, y = A.createVecs()
+    x.setRandom()
+    A.mult(x, y)
+    out["unknowns"] = N
+    out["matmult_s"] = _timed(comm, lambda: [A.mult(x, y) for _ in range(args.matmults)], 3
+                              ) / args.matmults
+    b = y.duplicate()
+    A.mult(x, b)
+    for name in args.pcs:
+        opts = PETSc.Options()
+        pc_options = PCS[name]
+        if name == "icc" and comm.size > 1:  # ICC(0) of each rank's block
+            pc_options = ["-pc_type", "bjacobi", "-sub_pc_type", "icc"]
+        for key, value in zip(pc_options[::2], pc_options[1::2], strict=True):
+            opts[key.lstrip("-")] = value
+        best = (float("inf"), float("inf"), 0)
+        for _ in range(1 if args.quick else 3):
+            ksp = PETSc.KSP().create(comm=pcomm)
+            ksp.setType("cg")
+            ksp.setTolerances(rtol=1e-8, atol=0.0, max_it=2000)
+            ksp.setFromOptions()
+            ksp.setOperators(A)
+            sol = x.duplicate()
+            comm.Barrier()
+            t0 = time.perf_counter()
+            ksp.setUp()
+            t1 = time.perf_counter()
+            ksp.solve(b, sol)
+            t2 = time.perf_counter()
+            setup = comm.allreduce(t1 - t0, op=MPI.MAX)
+            solve = comm.allreduce(t2 - t1, op=MPI.MAX)
+            if ksp.getConvergedReason() <= 0:
+                raise RuntimeError(f"{name}: KSP did not converge ({ksp.getConvergedReason()})")
+            if setup + solve < best[0] + best[1]:
+                best = (setup, solve, ksp.getIterationNumber())
+            ksp.destroy()
+            sol.destroy()
+        for key in pc_options[::2]:
+            opts.delValue(key.lstrip("-"))
+        out[f"{name}_setup_s"], out[f"{name}_solve_s"], out[f"{name}_its"] = best
+    if comm.rank == 0:
+        print(MARKER + json.dumps(out), flush=True)
+
+
+# -- driver -------------------------------------------------------------------------------------
+def launch(args: argparse.Namespace, ranks: int) -> tuple[dict | None, str]:
+    cmd = ["mpirun", "-n", str(ranks), sys.executable, os.path.abspath(__file__), "--worker",
+           "--nx", str(args.nx), "--ny", str(args.ny), "--matmults", str(args.matmults),
+           "--compute-iterations", repr(args.compute_iterations),
+           "--stream-mb", repr(args.stream_mb), "--pcs", *args.pcs]
+    return phase_timing.run_worker(cmd + (["--quick"] if args.quick else []), args.timeout)
+
+
+def figures(args: argparse.Namespace) -> list[str]:
+    """The timed figures of a worker's record, in table order."""
+    keys = ["compute_s", "triad_s", "matmult_s"]
+    for pc in args.pcs:
+        keys += [f"{pc}_setup_s", f"{pc}_solve_s"]
+    return keys
+
+
+def driver(args: argparse.Namespace) -> int:
+    if any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK")):
+        print("machine_ceiling.py: run the top level without mpirun; it launches mpirun itself",
+              file=sys.stderr)
+        return 2
+    if shutil.which("mpirun") is None:
+        print("machine_ceiling.py: mpirun not found on PATH", file=sys.stderr)
+        return 2
+    if args.quick:
+        args.nx, args.ny, args.matmults, args.repeat = 60, 20, 5, 1
+        args.compute_iterations, args.stream_mb = 1e6, 10
+    best: dict[int, dict] = {}
+    for _ in range(args.repeat):
+        for ranks in args.ranks:
+            rec, err = launch(args, ranks)
+            if rec is None:
+                print(f"machine_ceiling.py: {ranks} ranks failed: {err}", file=sys.stderr)
+                return 1
+            old = best.setdefault(ranks, rec)
+            for k, v in rec.items():
+                if k.endswith("_s"):
+                    old[k] = min(old[k], v)
+            old["triad_gb_s"] = max(old["triad_gb_s"], rec["triad_gb_s"])
+    base = best[min(args.ranks)]
+    rows = []
+    for key in figures(args):
+        row = {"figure": key.removesuffix("_s")}
+        for ranks in args.ranks:
+            row[f"{ranks}_ranks_ms"] = 1e3 * best[ranks][key]
+            if ranks != min(args.ranks):
+                row[f"speedup_{ranks}"] = base[key] / best[ranks][key]
+        pc = key.split("_")[0]
+        if f"{pc}_its" in base:
+            row["its"] = " / ".join(str(best[r][f"{pc}_its"]) for r in args.ranks)
+        rows.append(row)
+    columns = [("figure", "figure", "{}")]
+    for ranks in args.ranks:
+        columns.append((f"{ranks} rank{'s' * (ranks > 1)} [ms]", f"{ranks}_ranks_ms", "{:.2f}"))
+    for ranks in args.ranks:
+        if ranks != min(args.ranks):
+            columns.append((f"speed-up x{ranks}", f"speedup_{ranks}", "{:.2f}"))
+    columns.append(("KSP its", "its", "{}"))
+    for r in rows:
+        r.setdefault("its", "")
+    print(f"{base['unknowns']:,} unknowns; triad bandwidth "
+          + ", ".join(f"{best[r]['triad_gb_s']:.1f} GB/s on {r}" for r in args.ranks))
+    print(phase_timing.table(rows, columns))
+    if args.csv:
+        phase_timing.write_csv(args.csv, rows, [k for _, k, _ in columns])
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = parser().parse_args(sys.argv[1:] if argv is None else argv)
+    if args.worker:
+        worker(args)
+        return 0
+    if min(args.ranks) < 1 or args.repeat < 1 or args.nx < 3 or args.ny < 3:
+        print("machine_ceiling.py: --ranks, --repeat must be >= 1 and --nx, --ny >= 3",
+              file=sys.stderr)
+        return 2
+    return driver(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
