@@ -250,7 +250,7 @@ def main(argv: list[str] | None = None) -> int:
     except Interrupted as e:
         _fail(str(e), comm.rank)
         return 3
-    except (StabilityError, ppe.SolverDiverged) as e:
+    except (StabilityError, ppe.SolverFailed) as e:
         return _fail(f"run stopped: {e}; frames written so far are kept in {output}", comm.rank)
     except Exception:
         import traceback

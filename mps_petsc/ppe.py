@@ -14,6 +14,7 @@ import ctypes
 import time
 
 import numpy as np
+from mpi4py import MPI
 from petsc4py import PETSc
 
 from .ppe_system import LocalSystem
@@ -32,8 +33,21 @@ DEFAULT_OPTIONS = {
 }
 
 
-class SolverDiverged(RuntimeError):
+class SolverFailed(RuntimeError):
+    """The PPE could not be solved: the run stops (frames written so far are kept)."""
+
+
+class SolverDiverged(SolverFailed):
     """The PPE solve did not converge."""
+
+
+class SolverSetupFailed(SolverFailed):
+    """PETSc refused the KSP or preconditioner chosen (e.g. a serial-only one on several
+    ranks); PETSc has printed its own message on stderr."""
+
+
+#: The serial preconditioners that take PETSc's block-Jacobi form on more than one rank.
+SERIAL_ONLY_PCS = ("icc", "ilu")
 
 
 def set_default_options(defaults: dict[str, str] = DEFAULT_OPTIONS) -> None:
@@ -115,6 +129,29 @@ class PressureSolver:
             self.rebuilds += 1
         return self.ksp
 
+    def _petsc_call(self, call, what: str, *objects) -> None:
+        """``call()``; if PETSc raised on any rank, destroy ``objects`` and raise
+        SolverSetupFailed on every rank (one reduction, after the call, on every rank)."""
+        code = 0
+        try:
+            call()
+        except PETSc.Error as e:
+            code = int(getattr(e, "ierr", 1)) or 1
+        code = self.comm.tompi4py().allreduce(code, op=MPI.MAX)
+        if not code:
+            return
+        for o in objects:
+            o.destroy()
+        kind = self.describe()
+        ranks = self.comm.tompi4py().size
+        hint = ""
+        if kind["pc_type"] in SERIAL_ONLY_PCS and ranks > 1:
+            hint = (f"; -pc_type {kind['pc_type']} runs on one rank only: on {ranks} ranks use "
+                    f"-pc_type bjacobi -sub_pc_type {kind['pc_type']}")
+        raise SolverSetupFailed(
+            f"PETSc refused the pressure solver's {what} (KSP {kind['ksp_type']}, PC "
+            f"{kind['pc_type']}, PETSc error code {code}; PETSc's message is above){hint}")
+
     def describe(self) -> dict[str, str]:
         """KSP and PC types in use (after the first solve)."""
         if self.ksp is None:
@@ -124,7 +161,7 @@ class PressureSolver:
         return {"ksp_type": self.ksp.getType(), "pc_type": self.ksp.getPC().getType()}
 
     def solve(self, system: LocalSystem, n_global: int, guess: np.ndarray) -> np.ndarray:
-        """Solve and return the local rows of the solution; raise SolverDiverged."""
+        """Solve and return the local rows of the solution; raise SolverFailed (on every rank)."""
         n = system.n_rows
         A = PETSc.Mat().createAIJ(
             size=((n, n_global), (n, n_global)),
@@ -140,9 +177,10 @@ class PressureSolver:
         ksp = self._ksp_for(n, n_global)
         t0 = time.perf_counter()
         ksp.setOperators(A)
-        ksp.setUp()  # preconditioner set-up (AMG hierarchy, factorisation), paid every step
+        # preconditioner set-up (AMG hierarchy, factorisation), paid every step
+        self._petsc_call(ksp.setUp, "set-up", A, b, x)
         t1 = time.perf_counter()
-        ksp.solve(b, x)
+        self._petsc_call(lambda: ksp.solve(b, x), "solve", A, b, x)
         self.last_times = (t1 - t0, time.perf_counter() - t1)
         reason = ksp.getConvergedReason()
         its = ksp.getIterationNumber()

@@ -17,7 +17,7 @@ from .decomposition import StripDecomposition
 from .io import FrameWriter
 from .neighbours import find_neighbours
 from .particles import Kind
-from .ppe import PressureSolver, SolverDiverged
+from .ppe import PressureSolver, SolverFailed
 from .stepper import StabilityError, Stepper
 
 log = logging.getLogger("mps_petsc")
@@ -312,7 +312,7 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
     except Interrupted:
         writer.close()
         raise
-    except (StabilityError, SolverDiverged):
+    except (StabilityError, SolverFailed):
         # raised on every rank alike: the file can be closed collectively, keeping its frames
         if monitor is not None:
             _report_end(stepper, monitor, start, comm)

@@ -143,6 +143,22 @@ def test_diverged_solve_stops_the_run_and_keeps_frames(tmp_path, solver_run):
         assert len(f["frames"]) >= 1
 
 
+@pytest.mark.mpi
+def test_serial_preconditioner_on_two_ranks_is_refused_clearly(tmp_path, solver_run):
+    """-pc_type icc has no parallel (MPIAIJ) factorisation: PETSc refuses it at the first
+    set-up. The run stops on every rank with one message naming the KSP and PC and the
+    block-Jacobi form that works, exit 2, no Python traceback, the first frame kept."""
+    out = tmp_path / "icc.h5"
+    res = solver_run(["tank", "-o", str(out), "--quiet", "--set", "time.end=0.02",
+                      "-pc_type", "icc"], ranks=2)
+    assert res.returncode == 2, res.stderr
+    assert res.stderr.count("PETSc refused the pressure solver's set-up") == 1
+    assert "-pc_type bjacobi -sub_pc_type icc" in res.stderr
+    assert "Traceback" not in res.stderr
+    with h5py.File(out) as f:
+        assert len(f["frames"]) == 1
+
+
 # -- --dry-run --------------------------------------------------------------------------------
 def _dry_tables(stdout: str) -> dict[str, list[int]]:
     """Rows of the 'particles per kind and rank' table: rank (or 'all') -> 5 counts + total."""
