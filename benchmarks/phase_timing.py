@@ -10,7 +10,7 @@ What is measured
     steps are measured. Per row:
 
     * the phases of ``Stepper.timers``, in ms per step: neighbour search, operators, PPE assembly
-      (the CSR, in numpy), KSP set-up (preconditioner; the AMG hierarchy is rebuilt every step),
+      (the local CSR), KSP set-up (preconditioner; the AMG hierarchy is rebuilt every step),
       KSP solve, halo exchange + migration, boundaries (buffers, walls) and output. Output is not
       timed by the stepper outside ``simulation.run``: here one HDF5 frame is written (to a
       temporary folder, deleted afterwards) every ``--output-every`` steps of the measured steps,

@@ -389,3 +389,56 @@ def collision_sum(indptr, j, dx, r, vel, heavy, moves, distance, restitution):
         out[a, 0] = sx
         out[a, 1] = sy
     return out
+
+
+# -- the PPE's local rows ----------------------------------------------------------------------
+
+@jit
+def ppe_csr(indptr, j, r, re, c, in_ppe, row, known, known_value, source, particle_of,
+            diagonal_extra, scale, first_row):
+    """The PPE rows of :func:`mps_petsc.ppe_system.assemble` as CSR (indptr, global columns,
+    values) and right-hand side, local row k for particle ``particle_of[k]`` (-1: padding).
+
+    Row of an unknown particle i: -c w_ij for every neighbour j with an unknown row, in pair
+    order, then the diagonal c sum_j w_ij + diagonal_extra (every neighbour that takes part,
+    ``in_ppe``); rhs source_i + c sum_j w_ij P_j over the neighbours of known pressure. Rows
+    of known pressure and padding rows: ``scale`` on the diagonal, rhs 0.
+    """
+    n_rows = len(particle_of)
+    out_ptr = np.zeros(n_rows + 1, np.int64)
+    for k in range(n_rows):
+        a = particle_of[k]
+        count = 0
+        if a >= 0 and not known[a]:
+            for p in range(indptr[a], indptr[a + 1]):
+                b = j[p]
+                if in_ppe[b] and row[b] >= 0 and not known[b] and _weight(r[p], re) * c != 0:
+                    count += 1
+        out_ptr[k + 1] = out_ptr[k] + count + 1
+    columns = np.empty(out_ptr[n_rows], np.int64)
+    values = np.empty(out_ptr[n_rows])
+    rhs = np.zeros(n_rows)
+    for k in range(n_rows):
+        a = particle_of[k]
+        e = out_ptr[k]
+        diagonal = scale
+        if a >= 0 and not known[a]:
+            diagonal = 0.0
+            from_known = 0.0
+            for p in range(indptr[a], indptr[a + 1]):
+                b = j[p]
+                if not in_ppe[b]:
+                    continue
+                w = _weight(r[p], re) * c
+                diagonal += w
+                if known[b]:
+                    from_known += known_value[b] * w
+                elif row[b] >= 0 and w != 0:
+                    columns[e] = row[b]
+                    values[e] = -w
+                    e += 1
+            diagonal += diagonal_extra
+            rhs[k] = source[a] + from_known
+        columns[e] = first_row + k
+        values[e] = diagonal
+    return out_ptr, columns, values, rhs
