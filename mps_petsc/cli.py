@@ -200,6 +200,9 @@ def main(argv: list[str] | None = None) -> int:
     if error:
         return _fail(error, comm.rank)
     ppe.set_default_options()
+    error = ppe.check_options()
+    if error:
+        return _fail(error, comm.rank)
     from .checkpoint import CheckpointError, load_checkpoint
 
     checkpoint = None

@@ -5,7 +5,7 @@ CSR (exactly preallocated by MatCreateMPIAIJWithArrays). One KSP configured from
 database (code defaults below, overridden by the command line) and reused while the matrix size
 stays the same; GAMG and hypre refuse a new local size on a used KSP, so a size change makes a
 fresh KSP from the same options. Local sizes are padded (identity rows) to a capacity that changes
-rarely.
+rarely. The preconditioner is built every solve, or every K-th with ``-ppe_pc_lag K``.
 """
 
 from __future__ import annotations
@@ -48,6 +48,33 @@ class SolverSetupFailed(SolverFailed):
 
 #: The serial preconditioners that take PETSc's block-Jacobi form on more than one rank.
 SERIAL_ONLY_PCS = ("icc", "ilu")
+
+#: Our own option: the preconditioner is built every K-th solve and reused
+#: (PCSetReusePreconditioner) for the K - 1 solves between. The matrix changes a little each
+#: step, so a lagged preconditioner costs extra iterations but no accuracy: each solve still
+#: meets -ksp_rtol.
+PC_LAG_OPTION = "ppe_pc_lag"
+
+
+def pc_lag() -> int:
+    """-ppe_pc_lag K from the options database (1, every solve, when not given)."""
+    return PETSc.Options().getInt(PC_LAG_OPTION, 1)
+
+
+def check_options() -> str | None:
+    """What is wrong with our own solver options, or None (the same on every rank)."""
+    try:
+        lag = pc_lag()
+    except PETSc.Error:
+        return (f"-{PC_LAG_OPTION} {PETSc.Options().getString(PC_LAG_OPTION)}: the "
+                "preconditioner lag must be a whole number of solves >= 1")
+    if lag < 1:
+        return f"-{PC_LAG_OPTION} {lag}: the preconditioner lag must be >= 1 solve"
+    if lag > 1 and PETSc.Options().getString("ksp_type", "") == "preonly":
+        return (f"-{PC_LAG_OPTION} {lag} with -ksp_type preonly: a direct solve applies its "
+                "factorisation once, so a lagged one would solve an old matrix; use a Krylov "
+                "method (-ksp_type cg) to lag the preconditioner")
+    return None
 
 
 def set_default_options(defaults: dict[str, str] = DEFAULT_OPTIONS) -> None:
@@ -115,6 +142,9 @@ class PressureSolver:
         self.rebuilds = 0
         self.last_iterations = 0
         self.last_times = (0.0, 0.0)  # KSP set-up and solve of the last solve [s]
+        self.pc_lag = pc_lag()
+        self.pc_setups = 0      # solves that built the preconditioner
+        self._pc_age = 0        # solves since this KSP's preconditioner was built
 
     def _ksp_for(self, n_local: int, n_global: int) -> PETSc.KSP:
         if self.ksp is None or self.sizes != (n_local, n_global):
@@ -127,6 +157,11 @@ class PressureSolver:
                 self.ksp.setInitialGuessNonzero(False)  # a direct solve takes no guess
             self.sizes = (n_local, n_global)
             self.rebuilds += 1
+            self._pc_age = 0  # a new KSP builds its preconditioner at its first set-up
+        rebuild = self._pc_age % self.pc_lag == 0
+        self.ksp.getPC().setReusePreconditioner(not rebuild)
+        self.pc_setups += rebuild
+        self._pc_age += 1
         return self.ksp
 
     def _petsc_call(self, call, what: str, *objects) -> None:

@@ -94,6 +94,7 @@ def test_help(solver_run):
     (["tank", "--set", "fluid_block.0.x=[-1.0, 0.5]"], "outside the tank"),
     (["solitary_wave", "--set", "wave.height=0.45"], "breaking limit"),
     (["tank", "--frobnicate"], "unknown option --frobnicate"),
+    (["tank", "-ppe_pc_lag", "0"], "preconditioner lag must be >= 1"),
     (["tank", "-o", "/no/such/folder/out.h5"], "cannot write output file"),
 ])
 def test_bad_input_exits_2_without_traceback(tmp_path, solver_run, args, message):

@@ -315,6 +315,43 @@ def test_ksp_reused_for_same_size_and_rebuilt_for_new_size(case, options):
         solver.ksp.destroy()
 
 
+def test_lagged_preconditioner_is_built_every_k_solves(case, options):
+    """-ppe_pc_lag 2 with CG + an exact LU preconditioner: a factorisation of the matrix being
+    solved converges in one iteration; the previous matrix's factorisation, reused on the
+    solve between, needs more iterations, and every solve still meets the residual test."""
+    rtol = 1e-10
+    options({"ksp_type": "cg", "pc_type": "lu", "ksp_rtol": str(rtol),
+             "ksp_norm_type": "unpreconditioned", ppe.PC_LAG_OPTION: "2"})
+    first = case.assemble()
+    diag = first.values[first.indptr[1:] - 1].mean()  # the diagonal is each row's last entry
+    solver = ppe.PressureSolver(PETSc.COMM_WORLD)
+    assert solver.pc_lag == 2
+    its = []
+    try:
+        for extra in (0.0, 0.3 * diag, 0.6 * diag, 0.9 * diag):  # a new matrix every solve
+            s = case.assemble(extra=extra)
+            x = solver.solve(s, s.n_rows, np.zeros(s.n_rows))
+            its.append(solver.last_iterations)
+            assert (np.linalg.norm(s.rhs - to_scipy(s) @ x)
+                    <= 2 * rtol * np.linalg.norm(s.rhs))
+    finally:
+        solver.ksp.destroy()
+    assert its[0] == its[2] == 1, its
+    assert its[1] > 1 and its[3] > 1, its
+    assert solver.pc_setups == 2 and solver.solves == 4 and solver.rebuilds == 1
+
+
+@pytest.mark.parametrize("values, message", [
+    ({ppe.PC_LAG_OPTION: "0"}, "must be >= 1"),
+    ({ppe.PC_LAG_OPTION: "two"}, "whole number"),
+    ({ppe.PC_LAG_OPTION: "3", "ksp_type": "preonly"}, "direct solve"),
+])
+def test_bad_pc_lag_is_named(options, values, message):
+    assert ppe.check_options() is None  # the code default: every solve
+    options(values)
+    assert message in ppe.check_options()
+
+
 def test_set_default_options_fills_only_unset(options):
     opts = PETSc.Options()
     options({"ksp_rtol": "1e-3"})
