@@ -399,10 +399,10 @@ def ppe_csr(indptr, j, r, re, c, in_ppe, row, known, known_value, source, partic
     """The PPE rows of :func:`mps_petsc.ppe_system.assemble` as CSR (indptr, global columns,
     values) and right-hand side, local row k for particle ``particle_of[k]`` (-1: padding).
 
-    Row of an unknown particle i: -c w_ij for every neighbour j with an unknown row, in pair
-    order, then the diagonal c sum_j w_ij + diagonal_extra (every neighbour that takes part,
-    ``in_ppe``); rhs source_i + c sum_j w_ij P_j over the neighbours of known pressure. Rows
-    of known pressure and padding rows: ``scale`` on the diagonal, rhs 0.
+    Row of an unknown particle i: -c w_ij for every neighbour j with an unknown row and the
+    diagonal c sum_j w_ij + diagonal_extra (every neighbour that takes part, ``in_ppe``),
+    columns sorted; rhs source_i + c sum_j w_ij P_j over the neighbours of known pressure.
+    Rows of known pressure and padding rows: ``scale`` on the diagonal, rhs 0.
     """
     n_rows = len(particle_of)
     out_ptr = np.zeros(n_rows + 1, np.int64)
@@ -441,4 +441,51 @@ def ppe_csr(indptr, j, r, re, c, in_ppe, row, known, known_value, source, partic
             rhs[k] = source[a] + from_known
         columns[e] = first_row + k
         values[e] = diagonal
+        _sort_row(columns, values, out_ptr[k], e + 1)
     return out_ptr, columns, values, rhs
+
+
+@jit
+def _sort_row(columns, values, start, end):
+    """Sort columns[start:end] ascending, values alongside (insertion sort: rows are short)."""
+    for a in range(start + 1, end):
+        c, v = columns[a], values[a]
+        b = a - 1
+        while b >= start and columns[b] > c:
+            columns[b + 1] = columns[b]
+            values[b + 1] = values[b]
+            b -= 1
+        columns[b + 1] = c
+        values[b + 1] = v
+
+
+@jit
+def entries_in_columns(columns, first, last):
+    """How many of ``columns`` lie in [first, last)."""
+    count = 0
+    for c in columns:
+        if first <= c < last:
+            count += 1
+    return count
+
+
+@jit
+def split_rows(indptr, columns, values, first, last, di, dj, dv, oi, oj, ov):
+    """Split CSR rows into the block of columns [first, last) (di, dj, dv; columns made local,
+    minus ``first``) and the rest (oi, oj, ov; global columns), order kept: the two blocks of
+    PETSc's MPIAIJ (MatCreateMPIAIJWithSplitArrays). Fills the given arrays."""
+    d = o = 0
+    di[0] = oi[0] = 0
+    for k in range(len(indptr) - 1):
+        for e in range(indptr[k], indptr[k + 1]):
+            c = columns[e]
+            if first <= c < last:
+                dj[d] = c - first
+                dv[d] = values[e]
+                d += 1
+            else:
+                oj[o] = c
+                ov[o] = values[e]
+                o += 1
+        di[k + 1] = d
+        oi[k + 1] = o

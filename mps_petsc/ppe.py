@@ -1,11 +1,12 @@
 """The distributed PPE solve: the only module that builds PETSc objects.
 
-One MPIAIJ matrix, each rank owning the rows of its particles, created each step from the local
-CSR (exactly preallocated by MatCreateMPIAIJWithArrays). One KSP configured from the options
-database (code defaults below, overridden by the command line) and reused while the matrix size
-stays the same; GAMG and hypre refuse a new local size on a used KSP, so a size change makes a
-fresh KSP from the same options. Local sizes are padded (identity rows) to a capacity that changes
-rarely. The preconditioner is built every solve, or every K-th with ``-ppe_pc_lag K``.
+One MPIAIJ matrix, each rank owning the rows of its particles, created each step on the local
+CSR's arrays (MatCreateMPIAIJWithSplitArrays; one rank: MatCreateSeqAIJWithArrays). One KSP
+configured from the options database (code defaults below, overridden by the command line) and
+reused while the matrix size stays the same; GAMG and hypre refuse a new local size on a used
+KSP, so a size change makes a fresh KSP from the same options. Local sizes are padded (identity
+rows) to a capacity that changes rarely. The preconditioner is built every solve, or every K-th
+with ``-ppe_pc_lag K``.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import numpy as np
 from mpi4py import MPI
 from petsc4py import PETSc
 
+from . import pair_kernels as kernels
 from .ppe_system import LocalSystem
 
 #: Solver defaults, each overridden by the same option on the command line. CG with hypre's
@@ -130,6 +132,24 @@ def padded_capacity(n: int, capacity: int) -> int:
     return int(n * 1.1) + 16
 
 
+def petsc_csr(system: LocalSystem, split: bool) -> tuple:
+    """The local rows in PETSc's types: (indptr, columns, values) for one rank's SeqAIJ, or
+    split into MPIAIJ's two blocks (``split``): the owned columns, numbered locally, and the
+    other ranks' columns, numbered globally (MatCreateMPIAIJWithSplitArrays). The columns
+    of each row are sorted, as both need."""
+    ip, cols, vals = system.indptr, system.columns, system.values
+    if not split:
+        return ip.astype(PETSc.IntType), cols.astype(PETSc.IntType), vals.astype(PETSc.ScalarType)
+    first, last = system.first_row, system.first_row + system.n_rows
+    n_in = kernels.entries_in_columns(cols, first, last)
+    n_rows = system.n_rows
+    di, oi = np.empty(n_rows + 1, PETSc.IntType), np.empty(n_rows + 1, PETSc.IntType)
+    dj, oj = np.empty(n_in, PETSc.IntType), np.empty(len(cols) - n_in, PETSc.IntType)
+    dv, ov = np.empty(n_in, PETSc.ScalarType), np.empty(len(cols) - n_in, PETSc.ScalarType)
+    kernels.split_rows(ip, cols, vals, first, last, di, dj, dv, oi, oj, ov)
+    return (di, dj, dv), (oi, oj, ov)
+
+
 class PressureSolver:
     """KSP for the PPE, reused across steps (collective on ``comm``)."""
 
@@ -198,11 +218,11 @@ class PressureSolver:
     def solve(self, system: LocalSystem, n_global: int, guess: np.ndarray) -> np.ndarray:
         """Solve and return the local rows of the solution; raise SolverFailed (on every rank)."""
         n = system.n_rows
-        A = PETSc.Mat().createAIJ(
-            size=((n, n_global), (n, n_global)),
-            csr=(system.indptr.astype(PETSc.IntType), system.columns.astype(PETSc.IntType),
-                 system.values.astype(PETSc.ScalarType)),
-            comm=self.comm)
+        # PETSc takes our arrays as they are, no copy (the Mat keeps them alive): 10-14x faster
+        # than copying the rows in (MatMPIAIJSetPreallocationCSR) at 200,000 rows
+        A = PETSc.Mat().createAIJWithArrays(size=((n, n_global), (n, n_global)),
+                                            csr=petsc_csr(system, self.comm.getSize() > 1),
+                                            comm=self.comm)
         A.setOption(PETSc.Mat.Option.SYMMETRIC, True)
         A.setOption(PETSc.Mat.Option.SPD, True)
         b = A.createVecLeft()

@@ -11,9 +11,8 @@ definite. Free-surface candidates and padding rows keep a row of their own, ``sc
 so that the matrix size only changes when particles enter, leave or migrate.
 
 The rows are built by one compiled loop (:func:`mps_petsc.pair_kernels.ppe_csr`), with no
-pair-length temporaries. Within a row, the columns are in pair order, the diagonal last: PETSc
-sorts them as it copies the rows in (MatMPIAIJSetPreallocationCSR needs sorted columns only for
-a later MatUpdateMPIAIJWithArrays, which is not used), so the matrix is the same.
+pair-length temporaries, the columns of each row sorted (on one rank PETSc takes the arrays as
+they are, MatCreateSeqAIJWithArrays, and needs them sorted).
 """
 
 from __future__ import annotations

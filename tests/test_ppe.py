@@ -117,9 +117,9 @@ def test_csr_is_well_formed(case):
     assert np.all((s.columns >= 0) & (s.columns < s.n_rows))
     for k in range(s.n_rows):
         cols = s.columns[s.indptr[k]:s.indptr[k + 1]]
-        # no duplicated entry (PETSc would add them up); columns need not be sorted, PETSc
-        # sorts them as it copies the rows in
-        assert len(np.unique(cols)) == len(cols)
+        # sorted, no duplicated entry (PETSc would add them up): one rank's SeqAIJ takes the
+        # arrays as they are
+        assert np.all(np.diff(cols) > 0)
         assert k in cols
 
 
@@ -315,6 +315,31 @@ def test_ksp_reused_for_same_size_and_rebuilt_for_new_size(case, options):
         solver.ksp.destroy()
 
 
+def test_split_blocks_hold_the_rows_of_a_strip(case):
+    """Rows 40..99 of the PPE as one rank of several holds them (first_row 40): MPIAIJ's
+    owned-column block, numbered locally, plus the other columns, numbered globally, give back
+    every entry, each row's columns sorted."""
+    from mps_petsc.ppe_system import LocalSystem
+
+    full = to_scipy(case.assemble())
+    first, last = 40, 100
+    strip = full[first:last].tocsr()
+    strip.sort_indices()
+    system = LocalSystem(indptr=strip.indptr.astype(np.int64),
+                         columns=strip.indices.astype(np.int64), values=strip.data,
+                         rhs=np.zeros(last - first), n_rows=last - first, first_row=first)
+    (di, dj, dv), (oi, oj, ov) = ppe.petsc_csr(system, split=True)
+    n = last - first
+    own = sp.csr_matrix((dv, dj, di), shape=(n, n)).toarray()
+    other = sp.csr_matrix((ov, oj, oi), shape=(n, full.shape[1])).toarray()
+    assert np.count_nonzero(other[:, first:last]) == 0 and np.count_nonzero(other) > 0
+    other[:, first:last] = own
+    np.testing.assert_array_equal(other, strip.toarray())
+    for ptr, cols in ((di, dj), (oi, oj)):
+        for k in range(n):
+            assert np.all(np.diff(cols[ptr[k]:ptr[k + 1]]) > 0)
+
+
 def test_lagged_preconditioner_is_built_every_k_solves(case, options):
     """-ppe_pc_lag 2 with CG + an exact LU preconditioner: a factorisation of the matrix being
     solved converges in one iteration; the previous matrix's factorisation, reused on the
@@ -322,8 +347,7 @@ def test_lagged_preconditioner_is_built_every_k_solves(case, options):
     rtol = 1e-10
     options({"ksp_type": "cg", "pc_type": "lu", "ksp_rtol": str(rtol),
              "ksp_norm_type": "unpreconditioned", ppe.PC_LAG_OPTION: "2"})
-    first = case.assemble()
-    diag = first.values[first.indptr[1:] - 1].mean()  # the diagonal is each row's last entry
+    diag = to_scipy(case.assemble()).diagonal().mean()
     solver = ppe.PressureSolver(PETSc.COMM_WORLD)
     assert solver.pc_lag == 2
     its = []
