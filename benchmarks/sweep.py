@@ -30,9 +30,10 @@ Design (one factor at a time)
     changed, the others kept:
 
     * ``spacing``: the report's 0.045 m halved down to 0.005625 m (1/8) for the dam break
-      and the tank, to 0.01125 m for the solitary wave (0.005625 m would cost about 3 CPU-h;
-      ``--spacings`` sets the series and adds spacings such as d/40), the time step scaled
-      with the spacing (validate.py's rule, dt = dt_ref l0 / l0_ref);
+      and the tank, to 0.01125 m for the solitary wave (0.005625 m costs about 3 CPU-h and
+      runs on 2 ranks, ``SweepCase.series_ranks``; ``--spacings`` sets the series and adds
+      spacings such as d/40), the time step scaled with the spacing (validate.py's rule,
+      dt = dt_ref l0 / l0_ref);
     * ``method``: every method of ``validate.METHODS`` (PPE source, gradient, surface, ...);
       a method that only restates the scene's own settings is the same run and is run once;
     * ``solver``: MUMPS (``-pc_type lu -pc_factor_mat_solver_type mumps``), CG + GAMG
@@ -161,6 +162,12 @@ class SweepCase:
     adaptive_cap: float
     errors: tuple[ErrorMeasure, ...]
     coarsest: float = math.inf
+    #: (spacing [m], ranks): series points run on more than one rank, where one would take
+    #: hours; their cost is still CPU-s (all ranks) per simulated second
+    series_ranks: tuple[tuple[float, int], ...] = ()
+
+    def ranks_at(self, spacing: float, default: int) -> int:
+        return dict(self.series_ranks).get(spacing, default)
 
     def dt(self, spacing: float) -> float:
         return self.dt_ref[0] * spacing / self.dt_ref[1]
@@ -176,13 +183,14 @@ CASES: dict[str, SweepCase] = {
         # a/10: the column 10 particles wide, the validation suite's coarsest; at a/3.2 and
         # a/6.5 the surge tip is a single particle and the front error falls by cancellation
         coarsest=0.0146),
-    # 0.01125 m: 71,290 particles, ~1,000 steps, 27 CPU-min measured; 0.005625 m: ~285,000
-    # and ~2,000 steps, about 3 CPU-h: beyond a shared afternoon (--spacings adds it)
+    # 0.01125 m: 71,290 particles, ~1,000 steps, 27 CPU-min measured; 0.005625 m: 273,590
+    # and 1,956 steps, about 3 CPU-h: on 2 ranks (--spacings adds it)
     "solitary_long": SweepCase(
         "solitary_long", SERIES[:3], 0.045, (0.005, 0.025), "fixed", 4.0,
         (ErrorMeasure("celerity", "celerity_err", "crest celerity error vs sqrt(g(d+H))", 2.0),
          ErrorMeasure("crest_height", "height_err", "crest height error after 10 d", 5.0),
-         ErrorMeasure("volume", "volume_err", "excess volume error after 10 d", 2.0))),
+         ErrorMeasure("volume", "volume_err", "excess volume error after 10 d", 2.0)),
+        series_ranks=((SERIES[3], 2),)),
     # 0.005625 m: 17,578 particles, 4,445 steps, 28 CPU-min measured
     "tank": SweepCase(
         "tank", SERIES, 0.0225, (0.002, 0.025), "fixed", 4.0,
@@ -259,7 +267,8 @@ def plan(cases: Sequence[str], factors: Sequence[str] = FACTORS, quick: bool = F
         base = Point(c, validate.DEFAULT_METHOD, case.base_spacing, dt_mode=case.base_dt_mode)
         out.append(base)
         if "spacing" in factors:
-            out += [_vary(base, "spacing", spacing=s) for s in spacings or case.spacings]
+            out += [_vary(base, "spacing", spacing=s, ranks=case.ranks_at(s, base.ranks))
+                    for s in spacings or case.spacings]
         if "method" in factors:
             out += [_vary(base, "method", method=m) for m in validate.METHODS]
         if "solver" in factors:

@@ -61,6 +61,11 @@ def test_plan_is_one_factor_at_a_time():
     assert {p.solver for p in points} == set(sweep.SOLVERS)
     series = {p.spacing for p in sweep.plan(["tank"], ["spacing"], spacings=[0.1, 0.05])}
     assert series == {0.1, 0.05, base.spacing}
+    # the solitary wave's finest spacing runs on 2 ranks, the rest of its series on 1
+    fine = sweep.SERIES[3]
+    ranks = {p.spacing: p.ranks
+             for p in sweep.plan(["solitary_long"], ["spacing"], spacings=[0.0125, fine])}
+    assert ranks == {0.045: 1, 0.0125: 1, fine: 2}
 
 
 def read_rows(path):
