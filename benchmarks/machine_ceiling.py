@@ -20,7 +20,9 @@ What is measured
       contiguous row blocks are the solver's strips along the channel;
     * ``ksp``: KSP set-up and solve of that matrix, rtol 1e-8 from a zero guess, with each
       preconditioner of ``--pcs`` (default hypre BoomerAMG, the code's default, GAMG, and
-      ICC(0), which on R ranks is block Jacobi with ICC(0) blocks and so takes more iterations).
+      ICC(0), which on R ranks is block Jacobi with ICC(0) blocks and so takes more iterations;
+      block Jacobi factors its blocks inside the first solve, so only its set-up + solve
+      total compares across rank counts).
 
     These are the kernels that take 65 % of the MPS step at 200,000 particles (``./run bench
     scale --measure strong``): if PETSc's own kernels gain less than 1.7x on 2 ranks, the
@@ -202,6 +204,7 @@ def worker(args: argparse.Namespace) -> None:
         for key in pc_options[::2]:
             opts.delValue(key.lstrip("-"))
         out[f"{name}_setup_s"], out[f"{name}_solve_s"], out[f"{name}_its"] = best
+        out[f"{name}_total_s"] = best[0] + best[1]
     if comm.rank == 0:
         print(MARKER + json.dumps(out), flush=True)
 
@@ -219,7 +222,7 @@ def figures(args: argparse.Namespace) -> list[str]:
     """The timed figures of a worker's record, in table order."""
     keys = ["compute_s", "triad_s", "matmult_s"]
     for pc in args.pcs:
-        keys += [f"{pc}_setup_s", f"{pc}_solve_s"]
+        keys += [f"{pc}_setup_s", f"{pc}_solve_s", f"{pc}_total_s"]
     return keys
 
 

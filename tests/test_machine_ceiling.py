@@ -52,13 +52,17 @@ def test_quick_run_reports_every_figure(tmp_path):
                           capture_output=True, text=True, timeout=240, env=MPI_ENV, cwd=ROOT)
     assert proc.returncode == 0, proc.stderr[-2000:]
     rows = {r["figure"]: r for r in csv.DictReader(out.open())}
-    assert set(rows) == {"compute", "triad", "matmult", "hypre_setup", "hypre_solve",
-                         "gamg_setup", "gamg_solve", "icc_setup", "icc_solve"}
+    assert set(rows) == {"compute", "triad", "matmult"} | {
+        f"{pc}_{part}" for pc in ("hypre", "gamg", "icc") for part in ("setup", "solve", "total")}
     for r in rows.values():
         t1, t2 = float(r["1_ranks_ms"]), float(r["2_ranks_ms"])
         assert t1 > 0 and t2 > 0
         assert float(r["speedup_2"]) == pytest.approx(t1 / t2, rel=1e-3)
     assert all(int(n) > 0 for n in rows["hypre_solve"]["its"].split(" / "))
+    # one run (--quick): its total is its set-up + solve
+    total, parts = rows["gamg_total"], (rows["gamg_setup"], rows["gamg_solve"])
+    assert float(total["1_ranks_ms"]) == pytest.approx(
+        sum(float(r["1_ranks_ms"]) for r in parts), rel=1e-3)
 
 
 def test_bad_arguments_exit_2():
