@@ -331,13 +331,15 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
 #: Memory model of a step (bytes), measured on the solitary-wave channel at 33k, 74k and 164k
 #: particles on one rank (growth of the peak resident memory over 4 steps from before the set-up):
 #: numpy peak = particle arrays + STEP_PEAK_PER_NEIGHBOUR_LIST x one neighbour list of the
-#: largest radius (tracemalloc: 4.7 to 5.1 on the tank and the channel), plus
-#: BYTES_PER_MATRIX_ENTRY per PPE matrix entry for PETSc's matrix, the preconditioner and
-#: allocator slack (measured 57-83 with hypre BoomerAMG and GAMG, 210-280 with MUMPS LU).
-STEP_PEAK_PER_NEIGHBOUR_LIST = 5.0
+#: largest radius (tracemalloc over 3 steps after 2: 4.07-4.08 at all three sizes, with the
+#: compiled kernels; 4.7-5.1 before them), plus BYTES_PER_MATRIX_ENTRY per PPE matrix entry
+#: for PETSc's matrix, the preconditioner and allocator slack (measured 57-83 with hypre
+#: BoomerAMG and GAMG, 210-280 with MUMPS LU).
+STEP_PEAK_PER_NEIGHBOUR_LIST = 4.1
 BYTES_PER_MATRIX_ENTRY = {"iterative": 80.0, "direct": 280.0}
-#: Resident memory of the Python, numpy, MPI and PETSc libraries of one rank (measured).
-LIBRARY_BYTES = 100 * 2**20
+#: Resident memory of the Python, numpy, numba, MPI and PETSc libraries of one rank (measured:
+#: 190 MB on the 2,377-particle channel, of which numba and its LLVM ~100 MB).
+LIBRARY_BYTES = 180 * 2**20
 
 
 def _mib(nbytes: float) -> str:
