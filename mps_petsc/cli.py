@@ -31,7 +31,9 @@ PETSc options (single dash) go to PETSc untouched, e.g.
   -ksp_type cg -pc_type gamg                       CG + algebraic multigrid (GAMG)
   -ksp_type cg -pc_type hypre                      CG + hypre BoomerAMG (the default)
   -pc_type lu -pc_factor_mat_solver_type mumps     direct solve with MUMPS
+  -pc_type bjacobi -sub_pc_type icc                CG + ICC(0) of each rank's block
   -ksp_rtol 1e-10 -ksp_monitor -log_view -options_file FILE
+and our own: -ppe_pc_lag K   rebuild the preconditioner every K-th step (default 1).
 PETSc options that nothing used (misspelt, or for another solver) are reported at the end.
 Scene keys, units and ranges: README.md, "Scene files".
 
