@@ -67,6 +67,9 @@ PHASES = ["neighbours", "operators", "ppe_assembly", "ksp_setup", "ksp_solve", "
           "migration", "boundaries", "output"]
 MPI_ENV = {"OMPI_ALLOW_RUN_AS_ROOT": "1", "OMPI_ALLOW_RUN_AS_ROOT_CONFIRM": "1",
            "OMPI_MCA_rmaps_base_oversubscribe": "1"}
+#: One thread per rank unless the environment says otherwise, as ``python -m mps_petsc``
+#: runs (``mps_petsc.launch``; not imported, so that an older checkout can run this script)
+THREAD_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1"}
 
 
 def parser() -> argparse.ArgumentParser:
@@ -203,7 +206,7 @@ def launch(args, petsc_args, spacing: float, ranks: int) -> tuple[dict | None, s
 
 def run_worker(cmd: list[str], timeout: float) -> tuple[dict | None, str]:
     """Run a worker command; (its JSON row or None, error text: timeout or exit status)."""
-    env = dict(os.environ, **MPI_ENV)
+    env = {**THREAD_ENV, **os.environ, **MPI_ENV}
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=timeout)
     except subprocess.TimeoutExpired:
