@@ -97,6 +97,7 @@ class RunMonitor:
         self.history: deque[int] = deque(maxlen=ITERATIONS_WINDOW)
         self.steps = 0
         self.adaptive = False  # the run's step is adaptive: advise time.courant
+        self.pc_lag = 1  # -ppe_pc_lag of the run: a preconditioner up to pc_lag - 1 steps old
 
     def observe(self, t: float, step: int, dt: float, max_speed: float, ksp_iterations: int,
                 surface_fraction: float) -> list[str]:
@@ -126,7 +127,10 @@ class RunMonitor:
                     new.append(f"pressure solve took {ksp_iterations} KSP iterations at t = "
                                f"{t:.4g} s (step {step}), {ksp_iterations / max(median, 1):.1f}"
                                f" x the median {median:g} of the last {len(self.history)} "
-                               "steps: the pressure system is getting harder (reported once)")
+                               "steps: the pressure system is getting harder"
+                               + (f", or the preconditioner, rebuilt every {self.pc_lag} steps "
+                                  "(-ppe_pc_lag), is too old for it" if self.pc_lag > 1 else "")
+                               + " (reported once)")
         self.history.append(int(ksp_iterations))
         return new
 
@@ -243,6 +247,7 @@ def run(scene, output: str, overwrite: bool = False, comm=MPI.COMM_WORLD,
         frames = [f for f in frames if f > stepper.t + 1e-12]
         monitor = RunMonitor(c.l0)
         monitor.adaptive = scene.time.adaptive
+        monitor.pc_lag = stepper.solver.pc_lag
         t_wall = _time.perf_counter()
         # this invocation's start: a restarted run reports its own steps and speed
         start = (t_wall, stepper.step_index, stepper.solver.total_iterations)

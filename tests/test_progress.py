@@ -56,6 +56,15 @@ def test_iteration_warning_against_the_running_median():
                            "(up to 10.0 x)"]
 
 
+def test_iteration_warning_names_a_lagged_preconditioner():
+    m = RunMonitor(l0=0.01)
+    m.pc_lag = 4
+    for step in range(20):
+        m.observe(0.0, step, 0.01, 0.0, 5, 0.0)
+    (msg,) = m.observe(0.0, 20, 0.01, 0.0, 20, 0.0)
+    assert "rebuilt every 4 steps (-ppe_pc_lag)" in msg and msg.endswith("(reported once)")
+
+
 def test_small_iteration_counts_are_not_a_trend():
     """1 -> 4 iterations is 4x the median but no sign of trouble (below ITERATIONS_MIN)."""
     m = RunMonitor(l0=0.01)
