@@ -42,7 +42,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import shutil
 import sys
 import time
 
@@ -227,12 +226,7 @@ def figures(args: argparse.Namespace) -> list[str]:
 
 
 def driver(args: argparse.Namespace) -> int:
-    if any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK")):
-        print("machine_ceiling.py: run the top level without mpirun; it launches mpirun itself",
-              file=sys.stderr)
-        return 2
-    if shutil.which("mpirun") is None:
-        print("machine_ceiling.py: mpirun not found on PATH", file=sys.stderr)
+    if phase_timing.cannot_launch("machine_ceiling.py"):
         return 2
     if args.quick:
         args.nx, args.ny, args.matmults, args.repeat = 60, 20, 5, 1

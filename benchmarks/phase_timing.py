@@ -251,13 +251,21 @@ def table(rows: list[dict], columns: list[tuple[str, str, str]] = COLUMNS) -> st
     return "\n".join(lines)
 
 
-def driver(args: argparse.Namespace, petsc_args: list[str]) -> int:
+def cannot_launch(script: str) -> bool:
+    """True, after saying why on stderr, if ``script``'s top level cannot launch its workers:
+    it runs under mpirun itself, or mpirun is not on PATH."""
     if any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK")):
-        print("phase_timing.py: run the top level without mpirun; it launches mpirun itself",
+        print(f"{script}: run the top level without mpirun; it launches mpirun itself",
               file=sys.stderr)
-        return 2
+        return True
     if shutil.which("mpirun") is None:
-        print("phase_timing.py: mpirun not found on PATH", file=sys.stderr)
+        print(f"{script}: mpirun not found on PATH", file=sys.stderr)
+        return True
+    return False
+
+
+def driver(args: argparse.Namespace, petsc_args: list[str]) -> int:
+    if cannot_launch("phase_timing.py"):
         return 2
     rows, failed = [], 0
     t_sweep = time.perf_counter()

@@ -298,8 +298,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.worker:
         worker(args, rest)
         return 0
-    if any(v in os.environ for v in ("OMPI_COMM_WORLD_SIZE", "PMI_SIZE", "PMIX_RANK")):
-        print("scale.py: run it without mpirun; it launches mpirun itself", file=sys.stderr)
+    if phase_timing.cannot_launch("scale.py"):
         return 2
     steps, warmup, repeat, msteps = args.steps, args.warmup, args.repeat, args.memory_steps
     if args.quick:
